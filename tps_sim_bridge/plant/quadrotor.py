@@ -1,0 +1,129 @@
+"""Quadrotor rigid body (thesis (2.3.6)) with actuator limits and an optional rate loop.
+
+    p' = v,  v' = (T/m) R e3 - g e3 + F_ext/m,  R' = R S(omega),
+    omega' = J^-1 (tau - S(omega) J omega)            (inner_loop = "torque")
+    omega' = (sat(omega_cmd) - omega) / tau_rate        (inner_loop = "rate": an autopilot
+                                                          rate loop as a first-order lag)
+
+World ENU, body FLU, SI units. Integrated with RKMK4 on SO(3) (``so3_integrator``);
+inputs are held constant over a step (zero-order hold).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tps_control.errors import finite_scalar, finite_vector, positive
+from tps_control.geometry import cross, is_rotation
+from tps_control.quadrotor import IRIS_INERTIA, IRIS_MASS
+
+from .so3_integrator import rkmk4_step
+
+_E3 = np.array((0.0, 0.0, 1.0))
+INNER_LOOPS = ("torque", "rate")
+
+
+@dataclass(frozen=True)
+class QuadrotorPlantParams:
+    """Vehicle parameters and limits. thrust_max (N); torque_max (N m, per axis);
+    rate_max (rad/s, per axis, rate loop only); rate_time_constant (s); F_ext (N, world)."""
+
+    mass: float = IRIS_MASS
+    inertia: np.ndarray = field(default_factory=lambda: IRIS_INERTIA.copy())
+    gravity: float = 9.81
+    thrust_max: float = 2.0 * IRIS_MASS * 9.81
+    torque_max: np.ndarray = field(default_factory=lambda: np.array((2.0, 2.0, 0.5)))
+    inner_loop: str = "torque"
+    rate_time_constant: float = 0.05
+    rate_max: np.ndarray = field(default_factory=lambda: np.array((6.0, 6.0, 3.0)))
+    F_ext: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self):
+        for name in ("mass", "gravity", "thrust_max", "rate_time_constant"):
+            object.__setattr__(self, name, positive(name, getattr(self, name)))
+        J = np.asarray(self.inertia, dtype=float)
+        J = np.diag(J) if J.shape == (3,) else J
+        if J.shape != (3, 3) or not np.allclose(J, J.T) or np.min(np.linalg.eigvalsh(J)) <= 0:
+            raise ValueError(f"inertia must be symmetric positive definite, got {self.inertia!r}")
+        object.__setattr__(self, "inertia", J)
+        for name in ("torque_max", "rate_max"):
+            lim = finite_vector(name, np.broadcast_to(np.asarray(getattr(self, name), float), (3,)))
+            if np.any(lim <= 0):
+                raise ValueError(f"{name} must be positive, got {lim}")
+            object.__setattr__(self, name, lim)
+        object.__setattr__(self, "F_ext", finite_vector("F_ext", self.F_ext))
+        if self.inner_loop not in INNER_LOOPS:
+            raise ValueError(f"inner_loop must be one of {INNER_LOOPS}, got {self.inner_loop!r}")
+
+
+@dataclass
+class QuadrotorState:
+    """p, v (world, m, m/s), R (body-to-world), omega (body, rad/s)."""
+
+    p: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    v: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    R: np.ndarray = field(default_factory=lambda: np.eye(3))
+    omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def copy(self) -> "QuadrotorState":
+        return QuadrotorState(self.p.copy(), self.v.copy(), self.R.copy(), self.omega.copy())
+
+
+class QuadrotorPlant:
+    """The quadrotor of (2.3.6); ``step`` advances by dt with inputs held."""
+
+    def __init__(self, params: QuadrotorPlantParams | None = None,
+                 state: QuadrotorState | None = None, t: float = 0.0):
+        self.params = params if params is not None else QuadrotorPlantParams()
+        self.state = state.copy() if state is not None else QuadrotorState()
+        if not is_rotation(self.state.R):
+            raise ValueError("initial R is not a rotation matrix")
+        self.t = float(t)
+        self._Jinv = np.linalg.inv(self.params.inertia)
+
+    def saturate(self, thrust: float, command: np.ndarray) -> tuple[float, np.ndarray]:
+        """Clip thrust to [0, thrust_max] and torque (or rate demand) to its box."""
+        prm = self.params
+        lim = prm.torque_max if prm.inner_loop == "torque" else prm.rate_max
+        return min(max(float(thrust), 0.0), prm.thrust_max), np.clip(command, -lim, lim)
+
+    def step(self, dt: float, thrust: float, command) -> None:
+        """Advance by dt (s). ``command`` is the body torque (N m) for inner_loop="torque",
+        the body-rate demand (rad/s) for inner_loop="rate". Both are saturated first."""
+        prm = self.params
+        T, u = self.saturate(finite_scalar("thrust", thrust), finite_vector("command", command))
+        m, g, J, Jinv = prm.mass, prm.gravity, prm.inertia, self._Jinv
+        a_ext = prm.F_ext / m
+        if prm.inner_loop == "torque":
+            def omega_dot(w):
+                return Jinv @ (u - cross(w, J @ w))
+        else:
+            k = 1.0 / prm.rate_time_constant
+
+            def omega_dot(w):
+                return k * (u - w)
+
+        def f(t, x, R):
+            v, w = x[3:6], x[6:9]
+            acc = (T / m) * R[:, 2] - g * _E3 + a_ext
+            return np.concatenate((v, acc, omega_dot(w))), w
+
+        s = self.state
+        x1, R1 = rkmk4_step(f, self.t, np.concatenate((s.p, s.v, s.omega)), s.R, float(dt))
+        self.state = QuadrotorState(x1[0:3], x1[3:6], R1, x1[6:9])
+        self.t += float(dt)
+
+    def advance(self, duration: float, thrust: float, command, max_step: float = 1e-3) -> None:
+        """Hold the inputs for ``duration`` s, in equal RKMK4 steps no longer than max_step."""
+        n = max(1, math.ceil(duration / max_step - 1e-9))
+        for _ in range(n):
+            self.step(duration / n, thrust, command)
+
+    def energy(self) -> float:
+        """Kinetic plus potential energy (J), for conservation checks."""
+        s, prm = self.state, self.params
+        return float(
+            0.5 * prm.mass * s.v @ s.v + 0.5 * s.omega @ prm.inertia @ s.omega + prm.mass * prm.gravity * s.p[2]
+        )
