@@ -1,0 +1,70 @@
+"""pytest set-up shared by all tests: ROS 2 isolation.
+
+* ROS_AUTOMATIC_DISCOVERY_RANGE is set to LOCALHOST when missing; any other value makes
+  every ROS test (one that uses ``ros_env`` or is marked ``ros``) fail at once, because
+  default DDS discovery would multicast off this machine.
+* ROS_DOMAIN_ID: the run's base id comes from the environment (the Makefile computes one
+  per run) or from the PID; in-process nodes use it. ``ros_env`` hands each test a
+  further id, base + 1, base + 2, ... wrapped into 1..232, so tests never hear each other.
+"""
+
+import itertools
+import os
+import tempfile
+
+import pytest
+
+from ros_helpers import console_script as _console_script
+
+RANGE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
+# settings that could widen discovery beyond this machine or this test
+FOREIGN = ('ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER', 'ROS_LOCALHOST_ONLY',
+           'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+os.environ.setdefault(RANGE, 'LOCALHOST')
+for _k in FOREIGN:
+    os.environ.pop(_k, None)
+os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 200 + 1))
+try:
+    BASE_DOMAIN_ID = int(os.environ['ROS_DOMAIN_ID'])
+except ValueError:
+    BASE_DOMAIN_ID = -1
+if not 0 <= BASE_DOMAIN_ID <= 232:
+    raise pytest.UsageError(f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']!r} is not in 0..232")
+if 'ROS_HOME' not in os.environ:  # rclpy writes its logs below ROS_HOME (or HOME/.ros)
+    os.environ['ROS_HOME'] = tempfile.mkdtemp(prefix='tps_lab_ros_home_')
+
+_ids = itertools.count(1)
+
+
+def pytest_configure(config):
+    config.addinivalue_line('markers', 'ros: the test starts ROS 2 nodes (in or out of process)')
+
+
+@pytest.fixture(autouse=True)
+def _refuse_wide_discovery(request):
+    is_ros = 'ros_env' in request.fixturenames or request.node.get_closest_marker('ros')
+    if is_ros and os.environ.get(RANGE) != 'LOCALHOST':
+        pytest.fail(f'{RANGE}={os.environ.get(RANGE)!r}: ROS tests run only with LOCALHOST',
+                    pytrace=False)
+
+
+@pytest.fixture
+def ros_env(tmp_path_factory):
+    """Environment for ROS subprocesses: localhost discovery, a fresh domain id, ROS_HOME."""
+    env = {k: v for k, v in os.environ.items() if k not in FOREIGN}
+    env[RANGE] = 'LOCALHOST'
+    env['ROS_DOMAIN_ID'] = str((BASE_DOMAIN_ID - 1 + next(_ids)) % 232 + 1)
+    env['ROS_HOME'] = os.environ['ROS_HOME']
+    home = env.get('HOME')
+    if not home or not os.access(home, os.W_OK):
+        env['HOME'] = str(tmp_path_factory.mktemp('home'))
+    env['PYTHONUNBUFFERED'] = '1'
+    env['RCUTILS_COLORIZED_OUTPUT'] = '0'
+    return env
+
+
+@pytest.fixture
+def console_script():
+    """console_script(name) -> path of that console script in this venv's bin/."""
+    return _console_script
