@@ -175,3 +175,20 @@ def test_barrier_V_theta_derivatives():
 def test_bad_gains_are_named(kwargs, name):
     with pytest.raises(ValueError, match=name):
         TPSController(**kwargs)
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_lyapunov_directional_derivative(name):
+    """dV_x[(0, d_v, 0, d_omega)], used by the disturbance estimator, against finite differences."""
+    tps, rng, h = CONTROLLERS[name], np.random.default_rng(13), 1e-6
+    for _ in range(20):
+        p, v, n, w = random_state(rng, cone=1.0 if name == "barrier" else None)
+        d_v, d_w = rng.normal(size=3), rng.normal(size=3)
+        g = gravity(rng.uniform(0, 10))
+        out = tps.control(p, v, n, w, *g)
+
+        def V(s):
+            return tps.control(p, v + s * d_v, n, w + s * d_w, *g, check=False).V
+
+        fd = (V(h) - V(-h)) / (2 * h)
+        assert math.isclose(tps.lyapunov_derivative(out, d_v, d_w), fd, rel_tol=1e-6, abs_tol=1e-7)

@@ -27,7 +27,7 @@ V_x' = -W_x, W_x = W_di + k_theta V_theta'(xi) |S(n) n_cl|^2 + k_omega v_omega |
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -108,6 +108,7 @@ class TPSOutput:
     u_di: np.ndarray  # double-integrator input, m/s^2
     V_di: float
     W_di: float
+    _steps: "_Steps12" = field(default=None, repr=False, compare=False)
 
 
 class TPSController:
@@ -154,56 +155,42 @@ class TPSController:
         p, v, n, omega, g, g_dot, g_ddot = (
             tuple(map(float, x)) for x in (p, v, n, omega, g, g_dot, g_ddot)
         )
-        di = self.di.jet(p, v)
-        T_vec = add(g, di.u)  # (2.2.19)
-        N = norm(T_vec)
-        n_cl = scale(1.0 / N, T_vec)  # (2.2.22)
-        T = dot(n, T_vec)  # (2.2.26)
-        # Derivatives along p' = v, v' = a, n' = n_dot (open-loop flow with T = T^cl).
-        a = lin(T, n, -1.0, g)
-        n_dot = cross(omega, n)
-        T_dot = add(g_dot, add(mul(di.u_p, v), mul(di.u_v, a)))
-        N_dot = dot(n_cl, T_dot)
-        n_cl_dot = lin(1.0 / N, T_dot, -N_dot / N, n_cl)
-        omega_ncl = scale(1.0 / N, cross(n_cl, T_dot))  # (2.2.31)
-        xi = 1.0 - dot(n, n_cl)  # (2.2.30)
-        Vt, Vt1, Vt2 = self.V_theta.derivatives(xi)
-        c = N / Vt1
-        m = cross(n, di.q)  # S(n) dV_di/dv
-        ncl_x_n = cross(n_cl, n)
-        k_th = self.k_theta
-        omega_cl = lin(1.0, omega_ncl, -k_th, ncl_x_n, -c, m)  # (2.2.35)
-        V = di.V + Vt  # (2.2.33)
-        W = di.W + k_th * Vt1 * dot(ncl_x_n, ncl_x_n)  # (2.2.37)
+        c = _Steps12(self, p, v, n, g, g_dot, g_ddot)
         arr = np.array
         if not torque:
-            return TPSOutput(T, None, V, W, arr(T_vec), arr(n_cl), arr(omega_cl), None, None, xi,
-                             arr(di.u), di.V, di.W)
-        # Third step: one more derivative of everything in omega_cl along the flow.
-        a_dot = lin(dot(n_dot, T_vec) + dot(n, T_dot), n, T, n_dot, -1.0, g_dot)
-        vv, va, aa = mul(v, v), mul(v, a), mul(a, a)
-        T_ddot = lin(1.0, g_ddot, 1.0, mul(di.u_pp, vv), 2.0, mul(di.u_pv, va), 1.0, mul(di.u_vv, aa),
-                     1.0, mul(di.u_p, a), 1.0, mul(di.u_v, a_dot))
-        omega_ncl_dot = lin(1.0 / N, cross(n_cl_dot, T_dot),
-                            1.0, cross(n_cl, lin(1.0 / N, T_ddot, -N_dot / (N * N), T_dot)))
-        xi_dot = -(dot(n_dot, n_cl) + dot(n, n_cl_dot))
-        c_dot = N_dot / Vt1 - N * Vt2 * xi_dot / (Vt1 * Vt1)
-        m_dot = add(cross(n_dot, di.q), cross(n, add(mul(di.q_p, v), mul(di.q_v, a))))
-        tau_omega_cl = lin(  # (2.2.38)
-            1.0, omega_ncl_dot, -k_th, cross(n_cl_dot, n), -k_th, cross(n_cl, n_dot), -c_dot, m, -c, m_dot
-        )
-        e_omega = cross(n, sub(omega, omega_cl))  # (2.2.41)
+            return TPSOutput(c.T, None, c.V, c.W, arr(c.T_vec), arr(c.n_cl), arr(c.omega_cl), None, None,
+                             c.xi, arr(c.di.u), c.di.V, c.di.W, c)
+        # Third step: tau_omega_cl (2.2.38) is the derivative along the flow
+        # (t, p, v, n)' = (1, v, a, omega x n), a = T n - g.
+        n_dot = cross(omega, n)
+        tau_omega_cl = c.d_omega_cl(1.0, v, c.a, n_dot)[0]
+        e_omega = cross(n, sub(omega, c.omega_cl))  # (2.2.41)
         tau = lin(  # (2.2.45)
             1.0, tau_omega_cl, -dot(n, tau_omega_cl), n,
-            dot(n, omega_cl), cross(n, omega_cl),
+            dot(n, c.omega_cl), cross(n, c.omega_cl),
             self.k_omega, cross(n, e_omega),
-            -Vt1 / self.v_omega, ncl_x_n,
+            -c.Vt1 / self.v_omega, c.ncl_x_n,
         )
         e2 = dot(e_omega, e_omega)
-        V += 0.5 * self.v_omega * e2  # (2.2.43)
-        W += self.k_omega * self.v_omega * e2  # (2.2.46)
-        return TPSOutput(T, arr(tau), V, W, arr(T_vec), arr(n_cl), arr(omega_cl), arr(tau_omega_cl),
-                         arr(e_omega), xi, arr(di.u), di.V, di.W)
+        V = c.V + 0.5 * self.v_omega * e2  # (2.2.43)
+        W = c.W + self.k_omega * self.v_omega * e2  # (2.2.46)
+        c.e_omega = e_omega
+        return TPSOutput(c.T, arr(tau), V, W, arr(c.T_vec), arr(c.n_cl), arr(c.omega_cl), arr(tau_omega_cl),
+                         arr(e_omega), c.xi, arr(c.di.u), c.di.V, c.di.W, c)
+
+    def lyapunov_derivative(self, out: TPSOutput, d_v, d_omega) -> float:
+        """Directional derivative of V_x (2.2.43) at ``out``'s state along (0, d_v, 0, d_omega).
+
+        Used by disturbance estimators: a disturbance that enters v' and omega' as
+        (d_v, d_omega) b changes V_x at the rate dV_x[(0, d_v, 0, d_omega)] b.
+        """
+        c = out._steps
+        if c.e_omega is None:
+            raise ValueError("lyapunov_derivative needs an output computed with torque=True")
+        d_v, d_omega = tuple(map(float, d_v)), tuple(map(float, d_omega))
+        d_wcl, d_xi = c.d_omega_cl(0.0, (0.0, 0.0, 0.0), d_v, (0.0, 0.0, 0.0))
+        dV_di = dot(c.di.q, d_v)
+        return dV_di + c.Vt1 * d_xi + self.v_omega * dot(c.e_omega, cross(c.n, sub(d_omega, d_wcl)))
 
     def _checked(self, p, v, n, omega, g, g_dot, g_ddot):
         names = ("p", "v", "n", "omega", "g", "g_dot", "g_ddot")
@@ -225,3 +212,65 @@ class TPSController:
                 f"u_inf = {self.di.u_inf:.4g} (Definition 2.2.4): the reference accelerates "
                 "downwards too hard"
             )
+
+
+class _Steps12:
+    """Steps 1-2 of the law at one state, kept for derivatives along any direction.
+
+    ``d_omega_cl(dt, dp, dv, dn)`` is the exact directional derivative of omega_cl (and
+    of xi) in the direction (dt, dp, dv, dn) of (t, p, v, n): every quantity of (2.2.19)-
+    (2.2.35) differentiated once more by the product and chain rules. Along the flow
+    (1, v, a, omega x n) it is tau_omega_cl of (2.2.38).
+    """
+
+    __slots__ = ("tps", "p", "v", "n", "g", "g_dot", "g_ddot", "di", "T_vec", "N", "n_cl", "T", "a",
+                 "T_dot", "N_dot", "n_cl_dot", "omega_ncl", "xi", "Vt", "Vt1", "Vt2", "c", "m",
+                 "ncl_x_n", "omega_cl", "V", "W", "e_omega")
+
+    def __init__(self, tps, p, v, n, g, g_dot, g_ddot):
+        self.tps, self.p, self.v, self.n, self.g, self.g_dot, self.g_ddot = tps, p, v, n, g, g_dot, g_ddot
+        di = self.di = tps.di.jet(p, v)
+        T_vec = self.T_vec = add(g, di.u)  # (2.2.19)
+        N = self.N = norm(T_vec)
+        n_cl = self.n_cl = scale(1.0 / N, T_vec)  # (2.2.22)
+        T = self.T = dot(n, T_vec)  # (2.2.26)
+        a = self.a = lin(T, n, -1.0, g)  # v' with T = T^cl
+        # T_vec' along f_xi^cl (2.2.31): p' = v, v' = a
+        T_dot = self.T_dot = add(g_dot, add(mul(di.u_p, v), mul(di.u_v, a)))
+        N_dot = self.N_dot = dot(n_cl, T_dot)
+        self.n_cl_dot = lin(1.0 / N, T_dot, -N_dot / N, n_cl)
+        self.omega_ncl = scale(1.0 / N, cross(n_cl, T_dot))  # (2.2.31)
+        xi = self.xi = 1.0 - dot(n, n_cl)  # (2.2.30)
+        self.Vt, self.Vt1, self.Vt2 = tps.V_theta.derivatives(xi)
+        self.c = N / self.Vt1
+        self.m = cross(n, di.q)  # S(n) dV_di/dv
+        ncl_x_n = self.ncl_x_n = cross(n_cl, n)
+        k_th = tps.k_theta
+        self.omega_cl = lin(1.0, self.omega_ncl, -k_th, ncl_x_n, -self.c, self.m)  # (2.2.35)
+        self.V = di.V + self.Vt  # (2.2.33)
+        self.W = di.W + k_th * self.Vt1 * dot(ncl_x_n, ncl_x_n)  # (2.2.37)
+        self.e_omega = None
+
+    def d_omega_cl(self, dt, dp, dv, dn):
+        """(D omega_cl, D xi) in the direction (dt, dp, dv, dn)."""
+        di, n, v, N, n_cl, a = self.di, self.n, self.v, self.N, self.n_cl, self.a
+        dT_vec = lin(dt, self.g_dot, 1.0, mul(di.u_p, dp), 1.0, mul(di.u_v, dv))
+        dT = dot(dn, self.T_vec) + dot(n, dT_vec)
+        da = lin(dT, n, self.T, dn, -dt, self.g_dot)
+        # D of T_dot = g' + u_p v + u_v a
+        d_up = add(mul(di.u_pp, dp), mul(di.u_pv, dv))
+        d_uv = add(mul(di.u_pv, dp), mul(di.u_vv, dv))
+        dT_dot = lin(dt, self.g_ddot, 1.0, mul(d_up, v), 1.0, mul(di.u_p, dv),
+                     1.0, mul(d_uv, a), 1.0, mul(di.u_v, da))
+        dN = dot(n_cl, dT_vec)
+        dn_cl = lin(1.0 / N, dT_vec, -dN / N, n_cl)
+        d_omega_ncl = lin(1.0 / N, cross(dn_cl, self.T_dot),
+                          1.0, cross(n_cl, lin(1.0 / N, dT_dot, -dN / (N * N), self.T_dot)))
+        d_xi = -(dot(dn, n_cl) + dot(n, dn_cl))
+        Vt1 = self.Vt1
+        dc = dN / Vt1 - N * self.Vt2 * d_xi / (Vt1 * Vt1)
+        dm = add(cross(dn, di.q), cross(n, add(mul(di.q_p, dp), mul(di.q_v, dv))))
+        k_th = self.tps.k_theta
+        d_omega_cl = lin(1.0, d_omega_ncl, -k_th, cross(dn_cl, n), -k_th, cross(n_cl, dn),
+                         -dc, self.m, -self.c, dm)
+        return d_omega_cl, d_xi
