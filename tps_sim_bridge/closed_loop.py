@@ -9,26 +9,19 @@ import numpy as np
 
 from tps_control.geometry import heading, wrap_angle
 from tps_control.quadrotor import QuadrotorController
+from tps_control.slung_load import SlungLoadController
 
 from .plant.quadrotor import QuadrotorPlant
+from .plant.slung_load import SlungLoadPlant
 
 
 @dataclass
-class FlightLog:
-    """Samples at the control instants: the state the controller saw and what it commanded."""
+class TrackingLog:
+    """Samples at the control instants: time, tracked position p and its reference."""
 
     t: np.ndarray
     p: np.ndarray
-    v: np.ndarray
-    R: np.ndarray
-    omega: np.ndarray
     reference: np.ndarray
-    yaw: np.ndarray
-    yaw_reference: np.ndarray
-    thrust: np.ndarray
-    command: np.ndarray
-    lyapunov: np.ndarray
-    lyapunov_rate: np.ndarray
 
     @property
     def position_error(self) -> np.ndarray:
@@ -45,9 +38,57 @@ class FlightLog:
     def max_position_error(self, t0: float, t1: float) -> float:
         return float(np.max(np.linalg.norm(self.position_error[self.window(t0, t1)], axis=1)))
 
+
+@dataclass
+class FlightLog(TrackingLog):
+    """A quadrotor flight: the state the controller saw and what it commanded."""
+
+    v: np.ndarray
+    R: np.ndarray
+    omega: np.ndarray
+    yaw: np.ndarray
+    yaw_reference: np.ndarray
+    thrust: np.ndarray
+    command: np.ndarray
+    lyapunov: np.ndarray
+    lyapunov_rate: np.ndarray
+
     def max_yaw_error(self, t0: float, t1: float) -> float:
         d = np.array([wrap_angle(a) for a in self.yaw - self.yaw_reference])
         return float(np.max(np.abs(d[self.window(t0, t1)])))
+
+
+@dataclass
+class SlungLoadLog(TrackingLog):
+    """A slung-load flight; p is the load, P the vehicle; cable angles (phi, theta) of (2.5.2)."""
+
+    v: np.ndarray
+    P: np.ndarray
+    V: np.ndarray
+    force: np.ndarray
+    b_hat: np.ndarray
+    tension: np.ndarray
+    lyapunov: np.ndarray
+    cable_angles: np.ndarray
+    taut: np.ndarray
+
+    def cable_angle_std_deg(self, t0: float, t1: float) -> float:
+        """The larger standard deviation of the two cable angles over [t0, t1] (deg)."""
+        return float(np.degrees(np.max(np.std(self.cable_angles[self.window(t0, t1)], axis=0))))
+
+
+def _sampled_loop(plant, duration: float, control_rate: float, physics_step: float, control) -> list:
+    """control(t, state) -> (log row, plant inputs held until the next sample)."""
+    dt = 1.0 / control_rate
+    steps = int(round(duration * control_rate))
+    rows = []
+    for k in range(steps + 1):
+        row, hold = control(plant.t, plant.state)
+        rows.append(row)
+        if k == steps:
+            break
+        plant.advance(dt, *hold, max_step=physics_step)
+    return [np.array(c) for c in zip(*rows)]
 
 
 def fly_quadrotor(controller: QuadrotorController, plant: QuadrotorPlant, duration: float,
@@ -60,28 +101,30 @@ def fly_quadrotor(controller: QuadrotorController, plant: QuadrotorPlant, durati
     level = plant.params.inner_loop
     if level != controller.level:
         raise ValueError(f"plant inner_loop {level!r} does not match controller level {controller.level!r}")
-    dt = 1.0 / control_rate
-    steps = int(round(duration * control_rate))
-    rows = []
-    for _ in range(steps + 1):
-        s, t = plant.state, plant.t
+
+    def control(t, s):
         cmd = controller.update(t, s.p, s.v, s.R, s.omega)
         u = cmd.torque if level == "torque" else cmd.body_rates
-        rows.append((t, s.p, s.v, s.R, s.omega, cmd.reference, heading(s.R), cmd.yaw_reference,
-                     cmd.thrust, u, cmd.lyapunov, cmd.lyapunov_rate))
-        if len(rows) > steps:
-            break
-        plant.advance(dt, cmd.thrust, u, max_step=physics_step)
-    cols = list(zip(*rows))
-    return FlightLog(*(np.array(c) for c in cols))
+        row = (t, s.p, cmd.reference, s.v, s.R, s.omega, heading(s.R), cmd.yaw_reference,
+               cmd.thrust, u, cmd.lyapunov, cmd.lyapunov_rate)
+        return row, (cmd.thrust, u)
+
+    return FlightLog(*_sampled_loop(plant, duration, control_rate, physics_step, control))
 
 
-def fig_2_8_start() -> dict:
-    """z(0) = (0, 0, e3, 0) of Fig 2.8: at the origin, at rest, level (r = e3)."""
-    return {"p": np.zeros(3), "v": np.zeros(3), "R": np.eye(3), "omega": np.zeros(3)}
+def fly_slung_load(controller: SlungLoadController, plant: SlungLoadPlant, duration: float,
+                   control_rate: float = 200.0, physics_step: float = 1e-3) -> SlungLoadLog:
+    """Slung-load closed loop; cmd.force_world is held for 1/control_rate s."""
+    def control(t, s):
+        cmd = controller.update(t, s.P, s.V, s.p, s.v)
+        row = (t, s.p, cmd.reference, s.v, s.P, s.V, cmd.force_world, cmd.b_hat, cmd.tension,
+               cmd.lyapunov, plant.cable_angles(), plant.taut)
+        return row, (cmd.force_world,)
+
+    return SlungLoadLog(*_sampled_loop(plant, duration, control_rate, physics_step, control))
 
 
-def settle_time(log: FlightLog, tol: float) -> float:
+def settle_time(log: TrackingLog, tol: float) -> float:
     """First time after which |p - p_star| stays below tol (m); inf if never."""
     err = np.linalg.norm(log.position_error, axis=1)
     above = np.nonzero(err >= tol)[0]

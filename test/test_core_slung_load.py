@@ -1,0 +1,180 @@
+"""Slung load (Section 2.4): tension, the TPS transformation, the estimator, Fig 2.10."""
+import math
+
+import numpy as np
+import pytest
+
+from tps_control import ControllerDomainError, ControllerInputError, trajectories
+from tps_control.disturbance import ThrustDisturbanceEstimator, smooth_projection
+from tps_control.slung_load import (SlungLoadController, SlungLoadParams, cable_state, cable_tension,
+                                    input_map)
+from tps_sim_bridge.closed_loop import fly_slung_load
+from tps_sim_bridge.plant.slung_load import SlungLoadPlant, SlungLoadState
+
+PRM = SlungLoadParams(M=1.442, m=0.144, L=0.5)
+E3 = np.array((0.0, 0.0, 1.0))
+
+
+def random_taut_state(rng, L=PRM.L):
+    p, v = rng.normal(size=3), rng.normal(size=3)
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    w = rng.normal(size=3)
+    w -= n * (n @ w)
+    return p, v, p + L * n, v + L * np.cross(w, n), n, w
+
+
+def taut_accelerations(u, p, v, P, V, tension):
+    """(2.4.6) with a given tension function."""
+    n = (P - p) / np.linalg.norm(P - p)
+    T = tension(u, n, V - v)
+    return T / PRM.m * n - PRM.gravity * E3, (u - T * n) / PRM.M - PRM.gravity * E3
+
+
+def test_tension_keeps_the_cable_length_and_the_extracted_reading_does_not():
+    """d^2/dt^2 |P - p|^2 = 2 |V - v|^2 + 2 (P - p)^T (P'' - p'') must vanish on the taut branch."""
+    rng = np.random.default_rng(1)
+    M, m, L = PRM.M, PRM.m, PRM.L
+    restored = lambda u, n, dv: cable_tension(PRM, u, n, np.cross(n, dv) / L)  # noqa: E731
+    extracted = lambda u, n, dv: m / (M + m) * (u @ n + M * L * dv @ dv)  # noqa: E731 "M L ||V - v||^2"
+    for _ in range(20):
+        p, v, P, V, n, w = random_taut_state(rng)
+        u = rng.normal(size=3) * 10 + 15 * E3
+        for tension, should_hold in ((restored, True), (extracted, False)):
+            a_l, a_q = taut_accelerations(u, p, v, P, V, tension)
+            second = 2 * (V - v) @ (V - v) + 2 * (P - p) @ (a_q - a_l)
+            assert (abs(second) < 1e-9) == should_hold, second
+
+
+def test_input_map_gives_the_tps_field():
+    """With force U_x(T, tau): load p'' = T n - g e3 and omega' = Pi(n) tau (2.2.10); the
+    extraction's '+ M L Pi(n) tau' would give omega' = S(n) tau instead."""
+    rng, h = np.random.default_rng(2), 1e-6
+    for _ in range(20):
+        p, v, P, V, n, w = random_taut_state(rng)
+        T, tau = rng.uniform(5, 15), rng.normal(size=3)
+        u = input_map(PRM, n, w, T, tau)
+        tension = lambda u, n, dv: cable_tension(PRM, u, n, np.cross(n, dv) / PRM.L)  # noqa: E731
+        a_l, a_q = taut_accelerations(u, p, v, P, V, tension)
+        assert np.allclose(a_l, T * n - PRM.gravity * E3, atol=1e-10)
+        assert math.isclose(cable_tension(PRM, u, n, w), PRM.m * T, rel_tol=1e-12)
+
+        def omega_at(s):
+            n1, w1 = cable_state(P + s * V + 0.5 * s * s * a_q, V + s * a_q, p + s * v + 0.5 * s * s * a_l,
+                                 v + s * a_l, PRM.L)
+            return w1
+
+        w_dot = (omega_at(h) - omega_at(-h)) / (2 * h)
+        assert np.allclose(w_dot, tau - n * (n @ tau), atol=1e-6)
+        printed = ((PRM.M + PRM.m) * T - PRM.M * PRM.L * w @ w) * n + PRM.M * PRM.L * (tau - n * (n @ tau))
+        a_l2, a_q2 = taut_accelerations(printed, p, v, P, V, tension)
+        w_dot2 = np.cross(n, (a_q2 - a_l2)) / PRM.L
+        assert np.allclose(w_dot2, np.cross(n, tau), atol=1e-9) and not np.allclose(w_dot2, w_dot, atol=1e-3)
+
+
+def test_disturbance_enters_through_phi():
+    """Force U_x + beta r: the TPS field moves by Phi beta, Phi = (0, n n^T r/(M+m), 0, S(n) r/(M L))."""
+    rng = np.random.default_rng(3)
+    tension = lambda u, n, dv: cable_tension(PRM, u, n, np.cross(n, dv) / PRM.L)  # noqa: E731
+    for _ in range(10):
+        p, v, P, V, n, w = random_taut_state(rng)
+        u = input_map(PRM, n, w, rng.uniform(5, 15), rng.normal(size=3))
+        r, beta = u / np.linalg.norm(u), 0.37
+        a0 = taut_accelerations(u, p, v, P, V, tension)
+        a1 = taut_accelerations(u + beta * r, p, v, P, V, tension)
+        assert np.allclose(a1[0] - a0[0], beta * (n @ r) / (PRM.M + PRM.m) * n, atol=1e-12)
+        dw = np.cross(n, (a1[1] - a1[0]) - (a0[1] - a0[0])) / PRM.L
+        assert np.allclose(dw, beta * np.cross(n, r) / (PRM.M * PRM.L), atol=1e-12)
+
+
+def test_projection_keeps_the_bound_and_the_lyapunov_inequality():
+    rng = np.random.default_rng(4)
+    est = ThrustDisturbanceEstimator(k_b=5.0, eps=0.3, b_max=0.5)
+    for _ in range(2000):  # an adversarial input pushing outwards
+        est.advance(0.01, 50.0 * np.sign(est.b_hat + 1e-9))
+        assert abs(est.b_hat) <= est.bound + 1e-12
+    assert est.b_hat > est.b_max  # it does use the margin eps
+    for _ in range(2000):
+        y, b_hat, b = rng.normal() * 10, rng.uniform(-0.8, 0.8), rng.uniform(-0.5, 0.5)
+        proj = float(smooth_projection(y, b_hat, 0.5, 0.3))
+        assert (b - b_hat) * (y - proj) <= 1e-12
+        assert abs(proj) <= abs(y) + 1e-12
+
+
+def test_estimator_freeze_and_reset():
+    est = ThrustDisturbanceEstimator()
+    est.advance(0.1, 1.0)
+    b = est.b_hat
+    assert b > 0
+    est.freeze()
+    est.advance(0.1, 1.0)
+    assert est.b_hat == b
+    est.resume()
+    est.reset()
+    assert est.b_hat == 0.0
+    with pytest.raises(ValueError, match="b_hat"):
+        est.reset(2.0)
+    with pytest.raises(ValueError, match="k_b"):
+        ThrustDisturbanceEstimator(k_b=0.0)
+
+
+FIG_2_10 = trajectories.Circle(center=(0, 0, 0), radius=1.0, period=10.0)  # load circle, 0.1 rev/s
+
+
+def fig_2_10(estimator):
+    ctrl = SlungLoadController(PRM, FIG_2_10, estimator=estimator)
+    plant = SlungLoadPlant(PRM, SlungLoadState.hanging((0, 0, 0), PRM.L), disturbance=0.2)
+    return fly_slung_load(ctrl, plant, 40.0, control_rate=200.0)
+
+
+@pytest.fixture(scope="module")
+def with_estimator():
+    return fig_2_10("default")
+
+
+def test_fig_2_10_tracking_and_estimate_converge(with_estimator):
+    """z(0) = (0, 0, L e3, 0), b = 0.2 N, gains of 2.4.6 (v_theta = 50, k_theta = 1, v_omega = 50,
+    k_omega = 1, k_b = 5, eps = 0.3). Tolerances: RMS load error over [30, 40] s below 1 cm (the
+    floor is the 200 Hz hold: 4.9 mm here, 1.0 mm at 1 kHz); |b_hat - 0.2| < 5 mN at 40 s."""
+    log = with_estimator
+    rms = log.rms_position_error(30.0, 40.0)
+    print(f"Fig 2.10: RMS load error [30, 40] s = {rms * 1e3:.2f} mm, b_hat(40 s) = {log.b_hat[-1]:.4f} N")
+    assert rms < 0.01
+    assert abs(log.b_hat[-1] - 0.2) < 0.005
+    assert np.all(log.taut)
+    assert np.all(np.abs(log.b_hat) <= 0.5 + 0.3)
+
+
+def test_fig_2_10_composite_lyapunov_non_increasing(with_estimator):
+    """(2.4.27): V_x + (b - b_hat)^2 / k_b along the sampled closed loop."""
+    log = with_estimator
+    V = log.lyapunov + (0.2 - log.b_hat) ** 2 / 5.0
+    assert np.max(np.diff(V)) <= 1e-9 * V[0]
+    assert V[-1] < 1e-3 * V[0]
+
+
+def test_fig_2_10_without_estimator_the_error_persists():
+    log = fig_2_10(None)
+    rms = log.rms_position_error(30.0, 40.0)
+    print(f"Fig 2.10 without estimator: RMS load error [30, 40] s = {rms * 1e3:.1f} mm")
+    assert rms > 0.1
+
+
+def test_cable_glitch_and_slack_demand_are_reported():
+    ctrl = SlungLoadController(PRM, trajectories.Hover((0, 0, 0)))
+    p = np.zeros(3)
+    with pytest.raises(ControllerInputError, match="cable constraint"):
+        ctrl.update(0.0, p + 0.7 * E3, np.zeros(3), p, np.zeros(3))  # |P - p| = 0.7 m, L = 0.5 m
+    with pytest.raises(ControllerInputError, match="NaN"):
+        ctrl.update(0.0, p + 0.5 * E3, np.array((np.nan, 0, 0)), p, np.zeros(3))
+    # vehicle under the load: the law would need a negative tension
+    with pytest.raises(ControllerDomainError, match="slack"):
+        ctrl.update(0.0, p - 0.5 * E3, np.zeros(3), p, np.zeros(3))
+
+
+@pytest.mark.parametrize("kwargs", [dict(M=-1.0, m=0.1, L=0.5), dict(M=1.0, m=float("nan"), L=0.5),
+                                    dict(M=1.0, m=0.1, L=0.0)])
+def test_bad_parameters_are_named(kwargs):
+    bad = next(k for k, v in kwargs.items() if not (v > 0))
+    with pytest.raises(ValueError, match=bad):
+        SlungLoadParams(**kwargs)

@@ -1,0 +1,91 @@
+"""Disturbance estimation with a smooth projection (thesis (2.4.24)-(2.4.28), later (2.6.28)).
+
+The thesis cites "Proj as defined in [55]" without printing it. Used here: the smooth
+projection operator of Pomet & Praly (1992), in the form popularised by Lavretsky
+("Robust and Adaptive Control", 2013, Def. 11.3), for the convex set
+|b_hat| <= b_max + eps with the convex function
+
+    f(b_hat) = (|b_hat|^2 - b_max^2) / (eps^2 + 2 eps b_max)    (0 on |b_hat| = b_max, 1 on b_max + eps)
+
+    Proj(y, b_hat) = y - f (grad f . y) grad f / |grad f|^2   if f > 0 and grad f . y > 0
+                   = y                                          otherwise.
+
+Why this one: it is Lipschitz in (y, b_hat) (so the closed loop has unique solutions),
+it keeps b_hat in |b_hat| <= b_max + eps for any y (on the outer boundary f = 1 and the
+outward component of y is removed), and for any true b with |b| <= b_max it satisfies
+(b - b_hat)(y - Proj(y, b_hat)) <= 0, which is what the Lyapunov inequality (2.4.28)
+needs: the projection can only make V_xtilde decrease faster.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import finite_scalar, non_negative, positive
+
+
+def smooth_projection(y, b_hat, b_max: float, eps: float):
+    """Proj(y, b_hat) for scalar or vector y, b_hat (see module docstring)."""
+    y = np.asarray(y, dtype=float)
+    b = np.asarray(b_hat, dtype=float)
+    f = (float(b @ b) if b.ndim else float(b * b)) - b_max * b_max
+    f /= eps * eps + 2.0 * eps * b_max
+    grad = 2.0 * b / (eps * eps + 2.0 * eps * b_max)
+    gy = float(np.sum(grad * y))
+    if f > 0.0 and gy > 0.0:
+        return y - f * gy * grad / float(np.sum(grad * grad))
+    return y
+
+
+class ThrustDisturbanceEstimator:
+    """Estimate b_hat of a constant thrust disturbance b (N), |b| <= b_max, (2.4.24)-(2.4.28).
+
+    The composite Lyapunov function is (2.4.27) V_xtilde = V_x + (b - b_hat)^2 / k_b. If the
+    disturbance enters the TPS as x' = f_x + Phi b (2.4.23) and y = dV_x[Phi], then
+    V_xtilde' = -W_x + (b - b_hat)(y - (2/k_b) b_hat'), so the update law is
+
+        b_hat' = (k_b / 2) Proj(y, b_hat),
+
+    giving V_xtilde' = -W_x + (b - b_hat)(y - Proj(y, b_hat)) <= -W_x. (The extraction loses
+    where k_b sits in (2.4.26); this placement keeps (2.4.27) as printed.) Between control
+    updates b_hat is advanced by an explicit Euler step of the held y. ``freeze`` holds b_hat
+    (take-off and landing, when the cable model does not apply); ``reset`` restarts it.
+    """
+
+    def __init__(self, k_b: float = 5.0, eps: float = 0.3, b_max: float = 0.5, b_hat: float = 0.0):
+        self.k_b = positive("k_b", k_b)
+        self.eps = positive("eps", eps)
+        self.b_max = non_negative("b_max", b_max)
+        self.frozen = False
+        self.reset(b_hat)
+
+    @property
+    def bound(self) -> float:
+        """b_hat never leaves [-bound, bound], bound = b_max + eps."""
+        return self.b_max + self.eps
+
+    def reset(self, b_hat: float = 0.0) -> None:
+        b_hat = finite_scalar("b_hat", b_hat)
+        if abs(b_hat) > self.bound:
+            raise ValueError(f"b_hat = {b_hat} outside |b_hat| <= b_max + eps = {self.bound}")
+        self.b_hat = b_hat
+
+    def freeze(self) -> None:
+        self.frozen = True
+
+    def resume(self) -> None:
+        self.frozen = False
+
+    def rate(self, y: float) -> float:
+        """b_hat' = (k_b/2) Proj(y, b_hat)."""
+        return 0.5 * self.k_b * float(smooth_projection(y, self.b_hat, self.b_max, self.eps))
+
+    def advance(self, dt: float, y: float) -> None:
+        """Euler step of length dt (s) with y held; no-op while frozen."""
+        if self.frozen or not dt > 0.0:
+            return
+        y = finite_scalar("y", y)
+        b = self.b_hat + dt * self.rate(y)
+        # the continuous law keeps |b_hat| <= bound; an Euler step can overshoot by O(dt^2)
+        self.b_hat = math.copysign(min(abs(b), self.bound), b)
