@@ -60,6 +60,7 @@ setup(
             # Add one line per node here (name = module:function), e.g.
             #   'tps_controller = tps_control.controller_node:main',
             'tps_ping = tps_sim_bridge.ping_node:main',
+            'tps_controller = tps_control.controller_node:main',
             # --- end of console scripts ----------------------------------------------
         ],
     },

@@ -1,0 +1,370 @@
+"""``tps_controller``: the thin rclpy shell around the TPS controllers (see README, Interface).
+
+Parameters are specified in tps_control.node_config, odometry acceptance in
+tps_control.odom_gate, the output decision and limits in tps_control.safety, the modes in
+tps_control.supervisor and the systems in tps_control.systems; this module only declares,
+subscribes, publishes and times. One timer at rate_hz evaluates the controller from the
+latest accepted odometry; every setpoint's header.stamp is that odometry's stamp.
+
+Exit codes: 0 after SIGINT/SIGTERM, 2 invalid or missing parameter (the message names it).
+"""
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+from typing import List, Optional
+
+from .node_config import (BOOL, COMMON_PARAMS, DOUBLE, DOUBLE_ARRAY, DOUBLE_OR_ARRAY, INT, STRING,
+                          REQUIRED, STRING_ARRAY, TRAJECTORY_PARAMS, ConfigError, load_config)
+
+NODE_NAME = "tps_controller"
+EXIT_OK, EXIT_BAD_PARAMETER = 0, 2
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+def make_node_class():
+    """Import rclpy lazily (the pure modules never need it) and define the node class."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import TwistStamped, WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+    from rclpy.exceptions import ParameterException
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, String
+    from std_srvs.srv import Trigger
+
+    from . import safety
+    from .odom_gate import OdometryGate, Rejected
+    from .supervisor import Supervisor
+    from .systems import COMMON_STATE_LABELS, adapter_class
+
+    T = Parameter.Type
+    ros_type = {DOUBLE: T.DOUBLE, INT: T.INTEGER, BOOL: T.BOOL, STRING: T.STRING,
+                DOUBLE_ARRAY: T.DOUBLE_ARRAY, STRING_ARRAY: T.STRING_ARRAY}
+    sensor_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST,
+                            depth=5, durability=DurabilityPolicy.VOLATILE)
+    setpoint_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                              history=HistoryPolicy.KEEP_LAST, depth=1)
+    latched_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    state_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST,
+                           depth=10)
+
+    def stamp_ns(stamp) -> int:
+        return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+    class ControllerNode(Node):
+        def __init__(self, **kwargs):
+            super().__init__(NODE_NAME, **kwargs)
+            system = self._declare(next(p for p in COMMON_PARAMS if p.name == "system"))
+            if system is None:
+                raise ConfigError("system", "missing: it has no default, set it (see "
+                                  "config/controller_*.yaml)")
+            Adapter = adapter_class(system)
+            raw = {"system": system}
+            for spec in (*COMMON_PARAMS, *Adapter.params, *TRAJECTORY_PARAMS):
+                if spec.name == "system":
+                    continue
+                raw[spec.name] = self._declare(spec)
+            cfg = load_config(raw, Adapter.params, self.get_namespace())
+            self.cfg = cfg
+            self.adapter = Adapter(cfg)
+            self.sup = Supervisor(cfg.trajectory, cfg.land_z, cfg.land_speed, cfg.land_tolerance)
+            self.level = cfg.output_level
+            self._setup_io(cfg, Adapter)
+            self._published_status = self._published_request = None
+            self._compute_s: list[float] = []
+            self._counts = {"published": 0, "withheld": 0, "core_errors": 0, "sat_thrust": 0,
+                            "sat_tilt": 0}
+            self._last_core_error = ""
+            self._publish_mode()
+            self.get_logger().info(
+                f"system={cfg.system} output_level={self.level} rate_hz={cfg.rate_hz} "
+                f"odom={self.gates['vehicle'].topic} body_frame={cfg.body_frame} "
+                f"trajectory={cfg.trajectory_spec}")
+
+        # -- parameters ----------------------------------------------------------------
+        def _declare(self, spec):
+            """Declare one ParamSpec; its value, or None when unset (no default)."""
+            desc = ParameterDescriptor(description=spec.description,
+                                       additional_constraints=spec.constraint)
+            if spec.kind == DOUBLE_OR_ARRAY:
+                desc.dynamic_typing = True
+            elif spec.kind == DOUBLE and spec.lo is not None and spec.hi is not None:
+                desc.floating_point_range = [FloatingPointRange(
+                    from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
+            try:
+                if spec.kind == DOUBLE_OR_ARRAY:
+                    param = self.declare_parameter(spec.name, None, desc)
+                elif spec.default is REQUIRED or spec.default is None:  # typed, unset unless given
+                    param = self.declare_parameter(spec.name, ros_type[spec.kind], desc)
+                else:
+                    param = self.declare_parameter(spec.name, spec.default, desc)
+            except ParameterException as err:
+                reason = str(err)
+                if reason.endswith(f": {spec.name}"):  # rclpy appends the name again
+                    reason = reason[:-len(spec.name) - 2]
+                raise ConfigError(spec.name, reason) from None
+            value = param.value
+            if hasattr(value, "__len__") and not isinstance(value, str):
+                value = list(value)
+            return value
+
+        # -- wiring ----------------------------------------------------------------------
+        def _setup_io(self, cfg, Adapter):
+            resolve = self.resolve_topic_name
+            self.gates = {"vehicle": OdometryGate(cfg.checks, cfg.body_frame, resolve(cfg.odom_topic))}
+            if "load" in Adapter.inputs:
+                load_frame = cfg.values.get("load_frame", "load/base_link")
+                self.gates["load"] = OdometryGate(cfg.checks, load_frame, resolve(cfg.load_odom_topic))
+            for name, gate in self.gates.items():
+                self.create_subscription(Odometry, gate.topic, lambda m, g=gate: self._on_odom(g, m),
+                                         sensor_qos)
+            self.tracking_lost = {}
+            for topic in cfg.tracking_lost_topics:
+                full = resolve(topic)
+                self.tracking_lost[full] = None
+                self.create_subscription(Bool, full, lambda m, t=full: self._on_lost(t, m), latched_qos)
+            if self.level == "thrust_rates":
+                self.setpoint_pub = self.create_publisher(TwistStamped, "setpoint/thrust_rates",
+                                                          setpoint_qos)
+            else:
+                name = "setpoint/force" if self.level == "force" else "setpoint/thrust_torque"
+                self.setpoint_pub = self.create_publisher(WrenchStamped, name, setpoint_qos)
+            self.state_pub = self.create_publisher(Float64MultiArray, "controller/state", state_qos)
+            self.status_pub = self.create_publisher(String, "controller/status", latched_qos)
+            self.request_pub = self.create_publisher(String, "controller/abort", latched_qos)
+            self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            labels = COMMON_STATE_LABELS + Adapter.state_labels
+            self.state_layout = [MultiArrayDimension(label=",".join(labels), size=len(labels),
+                                                     stride=len(labels))]
+            for srv, handler in (("start", self.sup.start), ("hold", self.sup.hold),
+                                 ("land", self.sup.land)):
+                self.create_service(Trigger, f"controller/{srv}",
+                                    lambda req, res, h=handler, s=srv: self._on_service(s, h, res))
+            self.create_service(Trigger, "controller/reset_estimator", self._on_reset)
+            self.create_timer(1.0 / cfg.rate_hz, self._tick)
+            self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+
+        def _now(self) -> float:
+            return self.get_clock().now().nanoseconds * 1e-9
+
+        # -- inputs ------------------------------------------------------------------------
+        def _on_odom(self, gate, msg):
+            pose, tw = msg.pose.pose, msg.twist.twist
+            p, q, lv, av = pose.position, pose.orientation, tw.linear, tw.angular
+            try:
+                gate.offer(self._now(), stamp_ns(msg.header.stamp), msg.header.frame_id,
+                           msg.child_frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w),
+                           (lv.x, lv.y, lv.z), (av.x, av.y, av.z))
+            except Rejected as err:
+                self.get_logger().warning(f"rejected odometry ({err.reason}): {err}",
+                                          throttle_duration_sec=1.0)
+
+        def _on_lost(self, topic, msg):
+            self.tracking_lost[topic] = bool(msg.data)
+
+        def _samples(self):
+            return {name: g.latest for name, g in self.gates.items()}
+
+        def _verdict(self, now):
+            by_topic = {g.topic: g.latest for g in self.gates.values()}
+            return safety.assess(now, by_topic, self.cfg.checks.timeout, self.tracking_lost,
+                                 self.cfg.limits)
+
+        def _anchor(self):
+            return self.adapter.anchor(self._samples())
+
+        # -- the control tick --------------------------------------------------------------
+        def _tick(self):
+            now = self._now()
+            traj = self.sup.trajectory
+            self.sup.tick(now, self._verdict(now), self._anchor)
+            if self.sup.trajectory is not traj and self.sup.trajectory is not None:
+                self.adapter.set_trajectory(self.sup.trajectory)
+            if self.sup.output:
+                self._compute_and_publish(now)
+            elif self.sup.mode != "IDLE":
+                self._counts["withheld"] += 1
+            self._publish_mode()
+
+        def _compute_and_publish(self, now):
+            t = self.sup.time(now)
+            samples = self._samples()
+            c0 = time.perf_counter()
+            try:
+                cmd = self.adapter.compute(t, samples)
+                lim = safety.limit(cmd.force_world, cmd.thrust, self.cfg.limits,
+                                   shape_force=self.level == "force")
+                out = self._setpoint_values(cmd, lim)
+                state = (t, samples["vehicle"].stamp, lim.thrust, lim.tilt, float(lim.thrust_saturated),
+                         float(lim.tilt_saturated), *cmd.monitor)
+                if not all(map(math.isfinite, (*out, *state))):
+                    raise ValueError(f"non-finite output {out} / state {state}")
+            except ValueError as err:  # ControllerInputError, ControllerDomainError, ...
+                self._counts["core_errors"] += 1
+                self._last_core_error = str(err)
+                self.get_logger().error(f"controller error, output withheld: {err}",
+                                        throttle_duration_sec=1.0)
+                self.sup.fault(str(err))
+                return
+            self._compute_s.append(time.perf_counter() - c0)
+            self._publish_setpoint(out, samples["vehicle"].stamp_ns)
+            self.state_pub.publish(Float64MultiArray(layout=_layout(self.state_layout),
+                                                     data=[float(x) for x in state]))
+            self._counts["published"] += 1
+            self._counts["sat_thrust"] += lim.thrust_saturated
+            self._counts["sat_tilt"] += lim.tilt_saturated
+
+        def _setpoint_values(self, cmd, lim):
+            if self.level == "force":
+                return (*lim.force_world, cmd.yaw_reference)
+            if self.level == "thrust_rates":
+                return (lim.thrust, *cmd.body_rates)
+            return (lim.thrust, *cmd.torque)
+
+        def _publish_setpoint(self, out, ns):
+            sec, nsec = divmod(ns, 1_000_000_000)
+            if self.level == "thrust_rates":
+                msg = TwistStamped()
+                msg.header.frame_id = self.cfg.body_frame
+                msg.twist.linear.z = out[0]  # re-purposed: collective thrust (N)
+                msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z = out[1:]
+            else:
+                msg = WrenchStamped()
+                f, tq = msg.wrench.force, msg.wrench.torque
+                if self.level == "force":
+                    msg.header.frame_id = self.cfg.checks.world_frame
+                    f.x, f.y, f.z = out[:3]
+                    tq.z = out[3]  # re-purposed: yaw reference psi_star (rad)
+                else:
+                    msg.header.frame_id = self.cfg.body_frame
+                    f.z = out[0]
+                    tq.x, tq.y, tq.z = out[1:]
+            msg.header.stamp.sec, msg.header.stamp.nanosec = int(sec), int(nsec)
+            self.setpoint_pub.publish(msg)
+
+        # -- status, request, diagnostics -----------------------------------------------------
+        def _publish_mode(self):
+            if self.sup.status_key != self._published_status:
+                self._published_status = self.sup.status_key
+                self.status_pub.publish(String(data=self.sup.status))
+                self.get_logger().info(f"status: {self.sup.status}")
+            if self.sup.request_key != self._published_request:
+                self._published_request = self.sup.request_key
+                self.request_pub.publish(String(data=self.sup.request))
+                if self.sup.request != "NONE":
+                    self.get_logger().warning(f"request: {self.sup.request}")
+
+        def _on_service(self, name, handler, response):
+            now = self._now()
+            traj = self.sup.trajectory
+            ok, message = handler(now, self._verdict(now), self._anchor)
+            if self.sup.trajectory is not traj and self.sup.trajectory is not None:
+                self.adapter.set_trajectory(self.sup.trajectory)
+            self._publish_mode()
+            response.success, response.message = ok, message
+            self.get_logger().info(f"controller/{name}: success={ok} {message}")
+            return response
+
+        def _on_reset(self, request, response):
+            response.success, response.message = self.adapter.reset_estimator()
+            return response
+
+        def _publish_diagnostics(self):
+            now = self._now()
+            level = (DiagnosticStatus.ERROR if self.sup.mode == "ABORT"
+                     else DiagnosticStatus.WARN if (self.sup.withheld is not None
+                                                    or any(g.rejected for g in self.gates.values()))
+                     else DiagnosticStatus.OK)
+            values = [("mode", self.sup.mode), ("status", self.sup.status),
+                      ("request", self.sup.request)]
+            for g in self.gates.values():
+                age = g.age(now)
+                values += [(f"{g.topic} age_s", "none" if age is None else f"{age:.4f}"),
+                           (f"{g.topic} accepted", str(g.accepted))]
+                values += [(f"{g.topic} rejected {r}", str(n)) for r, n in sorted(g.rejected.items())]
+                if g.last_rejection:
+                    values.append((f"{g.topic} last rejection", g.last_rejection))
+            values += [(f"{t} tracking_lost", "unknown" if v is None else str(v))
+                       for t, v in self.tracking_lost.items()]
+            values += [(k, str(v)) for k, v in self._counts.items()]
+            if self._last_core_error:
+                values.append(("last controller error", self._last_core_error))
+            if self._compute_s:
+                s = sorted(self._compute_s)
+                values += [("compute median_us", f"{1e6 * s[len(s) // 2]:.1f}"),
+                           ("compute max_us", f"{1e6 * s[-1]:.1f}")]
+                self._compute_s.clear()
+            status = DiagnosticStatus(level=level, name=f"{NODE_NAME}: {self.get_fully_qualified_name()}",
+                                      message=self.sup.status, hardware_id=self.cfg.body_frame,
+                                      values=[KeyValue(key=k, value=v) for k, v in values])
+            msg = DiagnosticArray(status=[status])
+            msg.header.stamp = self.get_clock().now().to_msg()
+            self.diag_pub.publish(msg)
+
+    def _layout(dims):
+        from std_msgs.msg import MultiArrayLayout
+        return MultiArrayLayout(dim=dims, data_offset=0)
+
+    return ControllerNode, rclpy
+
+
+class _Signals:
+    """SIGINT/SIGTERM -> a counter polled by the spin loop."""
+
+    def __init__(self):
+        self.count = 0
+        self._old = {}
+
+    def _handler(self, signum, frame):
+        self.count += 1
+
+    def install(self):
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old[s] = signal.signal(s, self._handler)
+
+    def restore(self):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``tps_controller``; takes the usual ``--ros-args ...``."""
+    ControllerNode, rclpy = make_node_class()
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    sig = _Signals()
+    sig.install()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = executor = None
+    try:
+        try:
+            node = ControllerNode()
+        except ConfigError as err:
+            print(f"{NODE_NAME}: invalid {err}", file=sys.stderr, flush=True)
+            rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid {err}")
+            return EXIT_BAD_PARAMETER
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while sig.count == 0:
+            executor.spin_once(timeout_sec=0.05)
+        return EXIT_OK
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        sig.restore()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
