@@ -61,6 +61,7 @@ setup(
             #   'tps_controller = tps_control.controller_node:main',
             'tps_ping = tps_sim_bridge.ping_node:main',
             'tps_controller = tps_control.controller_node:main',
+            'mocap_ingest = tps_sim_bridge.mocap_ingest_node:main',
             # --- end of console scripts ----------------------------------------------
         ],
     },

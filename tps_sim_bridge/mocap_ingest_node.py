@@ -1,0 +1,513 @@
+"""``mocap_ingest``: motion capture -> per-body nav_msgs/Odometry, tracking_lost, diagnostics.
+
+Sources (parameter ``source``):
+
+* ``topic``: geometry_msgs/PoseStamped per rigid body on ``input_topic_format`` (default
+  ``/mocap/{body}/pose``), from any ROS mocap driver or the SIL plant. The header stamp is
+  the capture time (``latency_s`` is subtracted, for drivers that stamp on receipt);
+* ``qualisys``: QTM RT protocol via ``qtm-rt`` (QTM timestamp + clock-offset estimate);
+* ``libmotioncapture``: PyPI ``motioncapture`` (Vicon, OptiTrack, Qualisys, VRPN, NOKOV,
+  mock); receipt time - ``latency_s``.
+
+Per body ``b`` with output namespace ``ns`` (relative names, so ``-r __ns:=`` prefixes):
+
+* ``<ns>/odom`` nav_msgs/Odometry, best-effort keep-last 5, published on arrival of each
+  accepted frame (lowest latency) while the body is tracked: header.stamp = capture time,
+  frame_id ``world_frame_id`` (ENU), child_frame_id ``<ns>/base_link``; pose = base_link
+  in world; twist = linear and angular velocity of base_link **in the child frame
+  (base_link, FLU)**, as nav_msgs/Odometry defines it; covariances diagonal (row-major 6x6);
+* ``<ns>/tracking_lost`` std_msgs/Bool, reliable + transient_local depth 1, on every change
+  and every ``tracking_lost_period_s``;
+* ``/diagnostics`` diagnostic_msgs/DiagnosticArray every ``diagnostics_period_s`` and on
+  every tracking change: one status per body (ERROR when stale or never seen) and one for
+  the source (unknown rigid bodies seen, connection).
+
+The math is in ``tps_sim_bridge.mocap`` (no rclpy); this module only translates.
+Exit codes: 0 after SIGINT/SIGTERM, 2 invalid parameter.
+"""
+from __future__ import annotations
+
+import math
+import queue
+import re
+import signal
+import sys
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from tps_sim_bridge.mocap.checks import JumpLimits, Reject, StampLimits
+from tps_sim_bridge.mocap.frames import UP_AXES, BodyOffset, WorldTransform
+from tps_sim_bridge.mocap.tracker import (BodyTracker, Estimate, RawPose, State,
+                                          TrackerConfig)
+from tps_sim_bridge.mocap.velocity_filter import FilterParams
+
+NODE_NAME = 'mocap_ingest'
+SOURCES = ('topic', 'qualisys', 'libmotioncapture')
+EXIT_OK = 0
+EXIT_BAD_PARAMETER = 2
+OK, WARN, ERROR = 0, 1, 2
+
+
+class BadParameter(Exception):
+    """A parameter has an invalid value; the message starts with the parameter's name."""
+
+    def __init__(self, name: str, reason: str):
+        super().__init__(f"invalid parameter '{name}': {reason}")
+        self.name = name
+
+
+# name, default, description, (low, high) or None. Doubles must be > low when low is 0.
+_DOUBLES = [
+    ('latency_s', 0.0, 'subtracted from the stamp: topic = driver stamps at receipt; '
+     'libmotioncapture = receipt-to-capture latency; qualisys = minimum QTM->node delay', (0.0, 1.0)),
+    ('stale_timeout_s', 0.1, 'a body with no accepted frame for this long is stale', (0.0, 10.0)),
+    ('max_speed', 10.0, 'jump limit: fastest physically possible speed (m/s)', (0.0, 1000.0)),
+    ('max_angular_rate', 20.0, 'jump limit: fastest rotation (rad/s)', (0.0, 1000.0)),
+    ('position_jump_tolerance_m', 0.01, 'added to max_speed*dt (noise allowance, m)', (0.0, 10.0)),
+    ('attitude_jump_tolerance_rad', 0.05, 'added to max_angular_rate*dt (rad)', (0.0, 3.2)),
+    ('future_tolerance_s', 0.05, 'stamps later than now + this are dropped (s)', (0.0, 10.0)),
+    ('max_age_s', 0.5, 'frames older than this on arrival are dropped (s)', (0.0, 3600.0)),
+    ('quaternion_norm_tolerance', 0.01, 'max | |q| - 1 |, else the frame is dropped', (0.0, 0.5)),
+    ('position_noise_m', 0.0005, 'filter: std of measured position (m)', (0.0, 1.0)),
+    ('jerk_psd', 100.0, 'filter: white-jerk PSD (m^2/s^5); larger = less lag, more noise',
+     (0.0, 1e9)),
+    ('attitude_noise_rad', 0.002, 'filter: std of measured attitude per axis (rad)', (0.0, 1.0)),
+    ('angular_jerk_psd', 1000.0, 'filter: angular white-jerk PSD (rad^2/s^5)', (0.0, 1e9)),
+    ('diagnostics_period_s', 1.0, 'diagnostics publication period (s)', (0.0, 3600.0)),
+    ('tracking_lost_period_s', 1.0, 'tracking_lost re-publication period (s)', (0.0, 3600.0)),
+    ('unknown_scan_period_s', 1.0, 'topic source: period of the scan for pose topics of '
+     'bodies not in bodies (s)', (0.0, 3600.0)),
+    ('reconnect_period_s', 1.0, 'qualisys/libmotioncapture: retry period (s)', (0.0, 3600.0)),
+]
+_INTS = [
+    ('recovery_frames', 10, 'consecutive accepted frames before a body counts as tracked',
+     (1, 100000)),
+    ('qualisys.port', 22223, 'QTM RT port (22223: little-endian protocol)', (1, 65535)),
+]
+_STRINGS = [
+    ('source', 'topic', 'topic | qualisys | libmotioncapture'),
+    ('input_topic_format', '/mocap/{body}/pose', 'topic source: PoseStamped topic per body, '
+     '{body} = the body name'),
+    ('world_frame_id', 'world', 'header.frame_id of the odometry (world ENU)'),
+    ('up_axis', 'z', "vertical axis of the mocap world: 'z' or 'y' (Y-up systems)"),
+    ('qualisys.host', '127.0.0.1', 'address of the computer running QTM'),
+    ('qualisys.version', '1.25', 'RT protocol version requested from QTM'),
+    ('qualisys.frames', 'allframes', "QTM StreamFrames rate: 'allframes', 'frequency:n', "
+     "'frequencydivisor:n'"),
+    ('libmotioncapture.type', 'mock', 'libmotioncapture backend: vicon, optitrack, qualisys, '
+     'vrpn, nokov, mock, ...'),
+]
+_ARRAYS = [
+    ('world_rotation_rpy', [0.0, 0.0, 0.0], 'fixed rotation mocap(after up_axis)->world, '
+     'roll pitch yaw (rad, R = Rz Ry Rx)'),
+    ('world_offset', [0.0, 0.0, 0.0], 'world position of the mocap origin (m)'),
+]
+
+
+def _ros():
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                    ParameterType)
+    return rclpy, Node, Parameter, FloatingPointRange, IntegerRange, ParameterDescriptor, \
+        ParameterType
+
+
+def _time_to_ns(t) -> int:
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def make_node_class():
+    """Build the node class (deferred: importing this module needs no rclpy)."""
+    (rclpy, Node, Parameter, FloatingPointRange, IntegerRange, ParameterDescriptor,
+     ParameterType) = _ros()
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.exceptions import ParameterException, ParameterUninitializedException
+    from rclpy.expand_topic_name import expand_topic_name
+    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                           qos_profile_sensor_data)
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+    from std_msgs.msg import Bool
+
+    latched = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         history=HistoryPolicy.KEEP_LAST, depth=1)
+    diag_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST, depth=10)
+
+    class MocapIngestNode(Node):
+        def __init__(self, **kwargs):
+            super().__init__(NODE_NAME, **kwargs)
+            self.p = self._declare_and_validate()
+            self.source = self.p['source']
+            now_ns = self.get_clock().now().nanoseconds
+            self._epoch_ns = now_ns - now_ns % 1_000_000_000   # float seconds stay exact
+            self.trackers: Dict[str, BodyTracker] = {}
+            self.odom_pubs, self.lost_pubs, self.child_frames = {}, {}, {}
+            self._subs = []
+            self.unknown_bodies: Dict[str, int] = {}
+            self._lost_sent: Dict[str, bool] = {}
+            self._queue: queue.SimpleQueue = queue.SimpleQueue()
+            self._threaded = None
+            cfg_common = self._tracker_config_common()
+            for body, ns in zip(self.p['bodies'], self.p['output_namespaces']):
+                self.trackers[body] = BodyTracker(body, TrackerConfig(
+                    offset=self._body_offset(body), **cfg_common))
+                odom_topic = self._topic(f'{ns}/odom', 'output_namespaces')
+                self.odom_pubs[body] = self.create_publisher(Odometry, odom_topic,
+                                                             qos_profile_sensor_data)
+                self.lost_pubs[body] = self.create_publisher(
+                    Bool, self._topic(f'{ns}/tracking_lost', 'output_namespaces'), latched)
+                self.child_frames[body] = f"{ns.strip('/')}/base_link"
+            self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', diag_qos)
+            self._start_source(PoseStamped)
+            self.create_timer(self.p['stale_timeout_s'] / 5.0, self._check_stale)
+            self.create_timer(self.p['diagnostics_period_s'], self.publish_diagnostics)
+            self.create_timer(self.p['tracking_lost_period_s'],
+                              lambda: self._publish_lost(force=True))
+            self._publish_lost(force=True)
+            self.get_logger().info(
+                f"source={self.source} bodies={self.p['bodies']} -> "
+                f"{[self.odom_pubs[b].topic_name for b in self.p['bodies']]}, "
+                f"published on arrival")
+
+        # -- parameters ---------------------------------------------------------------
+        def _declare(self, name, default, ptype, description, rng=None):
+            d = ParameterDescriptor(name=name, type=ptype, description=description,
+                                    read_only=True)
+            if rng is not None and ptype == ParameterType.PARAMETER_DOUBLE:
+                d.floating_point_range = [FloatingPointRange(
+                    from_value=float(rng[0]), to_value=float(rng[1]), step=0.0)]
+                low = '<=' if name == 'latency_s' else '<'
+                d.additional_constraints = f'{rng[0]} {low} value <= {rng[1]}'
+            elif rng is not None and ptype == ParameterType.PARAMETER_INTEGER:
+                d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
+            try:
+                value = self.declare_parameter(name, default, d).value
+            except ParameterException as e:   # wrong type, outside the range
+                reason = str(e)
+                if reason.endswith(f': {name}'):
+                    reason = reason[:-len(name) - 2]
+                raise BadParameter(name, reason) from None
+            return value
+
+        def _declare_and_validate(self) -> dict:
+            T = ParameterType
+            p = {}
+            for name, default, desc, rng in _DOUBLES:
+                p[name] = v = self._declare(name, default, T.PARAMETER_DOUBLE, desc, rng)
+                if not math.isfinite(v) or (v <= 0.0 and name != 'latency_s'):
+                    raise BadParameter(name, f'{v} must be finite and > 0')
+            for name, default, desc, rng in _INTS:
+                p[name] = self._declare(name, default, T.PARAMETER_INTEGER, desc, rng)
+            for name, default, desc in _STRINGS:
+                p[name] = self._declare(name, default, T.PARAMETER_STRING, desc)
+            for name, default, desc in _ARRAYS:
+                p[name] = v = self._declare(name, default, T.PARAMETER_DOUBLE_ARRAY, desc)
+                if len(v) != 3 or not all(math.isfinite(x) for x in v):
+                    raise BadParameter(name, f'needs 3 finite numbers, got {list(v)}')
+            p['bodies'] = self._declare(
+                'bodies', Parameter.Type.STRING_ARRAY, T.PARAMETER_STRING_ARRAY,
+                'rigid-body names as the mocap system names them (required)') or []
+            p['output_namespaces'] = self._declare(
+                'output_namespaces', Parameter.Type.STRING_ARRAY, T.PARAMETER_STRING_ARRAY,
+                'output namespace per body (same length as bodies; empty = body names)') \
+                or list(p['bodies'])
+            p['libmotioncapture.options'] = self._declare(
+                'libmotioncapture.options', [''], T.PARAMETER_STRING_ARRAY,
+                "libmotioncapture options as 'key=value' (hostname=..., rigid_bodies=...)")
+            if p['source'] not in SOURCES:
+                raise BadParameter('source', f"{p['source']!r} is not one of {SOURCES}")
+            if p['up_axis'] not in UP_AXES:
+                raise BadParameter('up_axis', f"{p['up_axis']!r} is not one of {UP_AXES}")
+            bodies = p['bodies']
+            if not bodies:
+                raise BadParameter('bodies', 'missing or empty: name at least one rigid body')
+            if len(set(bodies)) != len(bodies) or not all(b.strip() == b and b for b in bodies):
+                raise BadParameter('bodies', f'names must be unique, non-empty, without '
+                                   f'surrounding spaces: {bodies}')
+            if len(p['output_namespaces']) != len(bodies):
+                raise BadParameter('output_namespaces', f"{len(p['output_namespaces'])} "
+                                   f'entries for {len(bodies)} bodies')
+            if p['source'] == 'topic' and '{body}' not in p['input_topic_format']:
+                raise BadParameter('input_topic_format', "must contain '{body}'")
+            opts = {}
+            for kv in p['libmotioncapture.options']:
+                if kv == '':
+                    continue
+                k, sep, v = kv.partition('=')
+                if not sep or not k:
+                    raise BadParameter('libmotioncapture.options', f"{kv!r} is not 'key=value'")
+                opts[k] = v
+            p['libmotioncapture.options'] = opts
+            return p
+
+        def _body_offset(self, body: str) -> BodyOffset:
+            name = f'body_offset.{body}'
+            v = self._declare(name, [0.0] * 6, ParameterType.PARAMETER_DOUBLE_ARRAY,
+                              f'base_link pose in the rigid body {body!r}: [x, y, z (m), '
+                              'roll, pitch, yaw (rad)]')
+            try:
+                return BodyOffset.from_xyz_rpy(v)
+            except ValueError as e:
+                raise BadParameter(name, str(e)) from None
+
+        def _tracker_config_common(self) -> dict:
+            p = self.p
+            try:
+                world = WorldTransform.from_params(p['up_axis'], p['world_rotation_rpy'],
+                                                   p['world_offset'])
+            except ValueError as e:
+                raise BadParameter('world_rotation_rpy', str(e)) from None
+            return dict(
+                world=world,
+                stamps=StampLimits(p['future_tolerance_s'], p['max_age_s']),
+                jumps=JumpLimits(p['max_speed'], p['max_angular_rate'],
+                                 p['position_jump_tolerance_m'],
+                                 p['attitude_jump_tolerance_rad']),
+                position_filter=FilterParams(p['position_noise_m'], p['jerk_psd'],
+                                             p['max_speed'], 20.0),
+                attitude_filter=FilterParams(p['attitude_noise_rad'], p['angular_jerk_psd'],
+                                             p['max_angular_rate'], 100.0),
+                stale_timeout_s=p['stale_timeout_s'],
+                recovery_frames=p['recovery_frames'],
+                quaternion_norm_tolerance=p['quaternion_norm_tolerance'])
+
+        def _topic(self, name: str, param: str) -> str:
+            try:
+                full = expand_topic_name(name, self.get_name(), self.get_namespace())
+                validate_full_topic_name(full)
+            except Exception as e:
+                raise BadParameter(param, f'{name!r} is not a valid topic name: {e}') from None
+            return full
+
+        # -- sources ------------------------------------------------------------------
+        def now_s(self) -> float:
+            """Node clock (honours use_sim_time) in seconds since the node's epoch."""
+            return (self.get_clock().now().nanoseconds - self._epoch_ns) * 1e-9
+
+        def _start_source(self, PoseStamped):
+            p = self.p
+            if self.source == 'topic':
+                fmt = p['input_topic_format']
+                for body in self.trackers:
+                    topic = self._topic(fmt.replace('{body}', body), 'input_topic_format')
+                    self._subs.append(self.create_subscription(
+                        PoseStamped, topic, lambda m, b=body: self._on_pose(b, m),
+                        qos_profile_sensor_data))
+                pattern = re.escape(self._topic(fmt.replace('{body}', 'BODY'),
+                                                'input_topic_format'))
+                self._unknown_re = re.compile(pattern.replace('BODY', '([^/]+)') + '$')
+                self.create_timer(p['unknown_scan_period_s'], self._scan_unknown_topics)
+                return
+            self._guard = self.create_guard_condition(self._drain)
+            if self.source == 'qualisys':
+                from tps_sim_bridge.mocap.sources.qualisys import QualisysSource
+                self._threaded = QualisysSource(
+                    p['qualisys.host'], p['qualisys.port'], p['qualisys.version'],
+                    p['qualisys.frames'], p['latency_s'], self.now_s, self._on_frames,
+                    p['reconnect_period_s'])
+            else:
+                from tps_sim_bridge.mocap.sources.libmotioncapture import \
+                    LibmotioncaptureSource
+                self._threaded = LibmotioncaptureSource(
+                    p['libmotioncapture.type'], p['libmotioncapture.options'], p['latency_s'],
+                    self.now_s, self._on_frames, p['reconnect_period_s'])
+            self._threaded.start()
+
+        def _on_frames(self, frames, receipt):     # source thread
+            self._queue.put((frames, receipt))
+            self._guard.trigger()
+
+        def _drain(self):                          # executor thread
+            while True:
+                try:
+                    frames, receipt = self._queue.get_nowait()
+                except queue.Empty:
+                    return
+                for name, raw in frames:
+                    self._process(name, raw, receipt)
+
+        def _on_pose(self, body: str, msg):
+            stamp = (_time_to_ns(msg.header.stamp) - self._epoch_ns) * 1e-9 \
+                - self.p['latency_s']
+            p, o = msg.pose.position, msg.pose.orientation
+            self._process(body, RawPose(stamp=stamp, position=np.array((p.x, p.y, p.z)),
+                                        quat_xyzw=np.array((o.x, o.y, o.z, o.w))),
+                          self.now_s())
+
+        def _scan_unknown_topics(self):
+            for topic, types in self.get_topic_names_and_types():
+                m = self._unknown_re.match(topic)
+                if m and m.group(1) not in self.trackers and \
+                        'geometry_msgs/msg/PoseStamped' in types and \
+                        self.count_publishers(topic) > 0:
+                    self.unknown_bodies.setdefault(m.group(1), 0)
+
+        # -- core calls ---------------------------------------------------------------
+        def _process(self, name: str, raw: RawPose, now: float):
+            tracker = self.trackers.get(name)
+            if tracker is None:
+                self.unknown_bodies[name] = self.unknown_bodies.get(name, 0) + 1
+                return
+            was_lost = tracker.tracking_lost
+            est, _ = tracker.process(raw, now)
+            if est is not None:
+                self.odom_pubs[name].publish(self._odometry(name, est))
+            if tracker.tracking_lost != was_lost:
+                self._on_tracking_change()
+
+        def _check_stale(self):
+            now = self.now_s()
+            if any([t.check_stale(now) for t in self.trackers.values()]):
+                self._on_tracking_change()
+
+        def _on_tracking_change(self):
+            self._publish_lost(force=False)
+            self.publish_diagnostics()
+
+        def _publish_lost(self, force: bool):
+            for body, t in self.trackers.items():
+                lost = t.tracking_lost
+                if force or self._lost_sent.get(body) != lost:
+                    self.lost_pubs[body].publish(Bool(data=lost))
+                    self._lost_sent[body] = lost
+
+        # -- messages -----------------------------------------------------------------
+        def _stamp_msg(self, t: float):
+            ns = self._epoch_ns + round(t * 1e9)
+            return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+        def _odometry(self, body: str, e: Estimate):
+            m = Odometry()
+            m.header.stamp = self._stamp_msg(e.stamp)
+            m.header.frame_id = self.p['world_frame_id']
+            m.child_frame_id = self.child_frames[body]
+            pp, q = m.pose.pose.position, m.pose.pose.orientation
+            pp.x, pp.y, pp.z = (float(c) for c in e.position)
+            q.x, q.y, q.z, q.w = (float(c) for c in e.quat_xyzw)
+            tl, ta = m.twist.twist.linear, m.twist.twist.angular
+            tl.x, tl.y, tl.z = (float(c) for c in e.velocity_body)
+            ta.x, ta.y, ta.z = (float(c) for c in e.omega_body)
+            m.pose.covariance = _diag6(e.position_var, e.attitude_var)
+            m.twist.covariance = _diag6(e.velocity_var, e.omega_var)
+            return m
+
+        def publish_diagnostics(self):
+            now = self.now_s()
+            arr = DiagnosticArray()
+            arr.header.stamp = self.get_clock().now().to_msg()
+            for body, t in self.trackers.items():
+                arr.status.append(_body_status(body, t, now, self.source, DiagnosticStatus,
+                                               KeyValue))
+            arr.status.append(self._source_status(DiagnosticStatus, KeyValue))
+            self.diag_pub.publish(arr)
+
+        def _source_status(self, DiagnosticStatus, KeyValue):
+            if self._threaded is not None:
+                level, msg = self._threaded.status.get()
+            else:
+                level, msg = OK, f"subscribed to {self.p['input_topic_format']}"
+            unknown = sorted(self.unknown_bodies)
+            if unknown:
+                level = max(level, WARN)
+                msg += f'; unknown rigid bodies (not in bodies, not published): {unknown}'
+            kv = [('source', self.source), ('unknown_bodies', ','.join(unknown)),
+                  ('unknown_frames', str(sum(self.unknown_bodies.values())))]
+            return DiagnosticStatus(level=bytes([level]), name=f'{NODE_NAME}: source',
+                                    message=msg, hardware_id=self.source,
+                                    values=[KeyValue(key=k, value=v) for k, v in kv])
+
+        def destroy_node(self):
+            if self._threaded is not None:
+                self._threaded.stop()
+            super().destroy_node()
+
+    return MocapIngestNode, rclpy
+
+
+def _diag6(a: float, b: float) -> List[float]:
+    c = [0.0] * 36
+    for i in range(3):
+        c[7 * i] = float(a)
+        c[7 * (i + 3)] = float(b)
+    return c
+
+
+def _fmt(x: float, scale: float = 1.0) -> str:
+    return 'nan' if x != x else f'{x * scale:.3f}'
+
+
+def _body_status(body: str, t: BodyTracker, now: float, source: str, DiagnosticStatus,
+                 KeyValue):
+    f = t.stats.figures(now)
+    if t.state is State.TRACKING:
+        level, msg = OK, 'tracking'
+    elif t.state is State.ACQUIRING:
+        level, msg = WARN, 'acquiring (not yet published)'
+    elif t.state is State.STALE:
+        level, msg = ERROR, (f'stale: no accepted frame for '
+                             f'{now - t.last_stamp:.3f} s, odometry stopped')
+    else:
+        level, msg = ERROR, 'never seen since start'
+    kv = [('state', t.state.value), ('tracking_lost', str(t.tracking_lost).lower()),
+          ('frames', str(f.frames)), ('accepted', str(t.accepted)),
+          ('rate_hz', _fmt(f.rate_hz)), ('latency_mean_ms', _fmt(f.latency_mean_s, 1e3)),
+          ('latency_max_ms', _fmt(f.latency_max_s, 1e3)), ('jitter_ms', _fmt(f.jitter_s, 1e3)),
+          ('dropouts', str(f.dropouts)),
+          ('age_ms', _fmt(now - t.last_stamp if t.last_stamp is not None else math.nan,
+                          1e3))]
+    kv += [(f'rejected_{r.value}', str(t.rejected.get(r, 0))) for r in Reject]
+    return DiagnosticStatus(level=bytes([level]), name=f'{NODE_NAME}: {body}', message=msg,
+                            hardware_id=source,
+                            values=[KeyValue(key=k, value=v) for k, v in kv])
+
+
+class _Signals:
+    def __init__(self):
+        self.count = 0
+
+    def handler(self, signum, frame):
+        self.count += 1
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``mocap_ingest``; accepts the usual ``--ros-args ...``."""
+    MocapIngestNode, rclpy = make_node_class()
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    sig = _Signals()
+    old = {s: signal.signal(s, sig.handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = executor = None
+    try:
+        try:
+            node = MocapIngestNode()
+        except BadParameter as e:
+            print(f'{NODE_NAME}: {e}', file=sys.stderr, flush=True)
+            rclpy.logging.get_logger(NODE_NAME).fatal(str(e))
+            return EXIT_BAD_PARAMETER
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while sig.count == 0:
+            executor.spin_once(timeout_sec=0.05)
+        return EXIT_OK
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
