@@ -28,7 +28,7 @@
     quaternion_norm_tolerance: 0.01
     # velocity filters (constant-acceleration Kalman; lag/noise table in the README)
     position_noise_m: 0.0005
-    jerk_psd: 100.0
+    jerk_psd: 1000.0
     attitude_noise_rad: 0.002
     angular_jerk_psd: 1000.0
     diagnostics_period_s: 1.0

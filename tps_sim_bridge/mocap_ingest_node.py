@@ -70,7 +70,7 @@ _DOUBLES = [
     ('max_age_s', 0.5, 'frames older than this on arrival are dropped (s)', (0.0, 3600.0)),
     ('quaternion_norm_tolerance', 0.01, 'max | |q| - 1 |, else the frame is dropped', (0.0, 0.5)),
     ('position_noise_m', 0.0005, 'filter: std of measured position (m)', (0.0, 1.0)),
-    ('jerk_psd', 100.0, 'filter: white-jerk PSD (m^2/s^5); larger = less lag, more noise',
+    ('jerk_psd', 1000.0, 'filter: white-jerk PSD (m^2/s^5); larger = less lag, more noise',
      (0.0, 1e9)),
     ('attitude_noise_rad', 0.002, 'filter: std of measured attitude per axis (rad)', (0.0, 1.0)),
     ('angular_jerk_psd', 1000.0, 'filter: angular white-jerk PSD (rad^2/s^5)', (0.0, 1e9)),

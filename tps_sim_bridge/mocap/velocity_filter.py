@@ -206,7 +206,7 @@ def steady_state(dt: float, params: FilterParams) -> SteadyState:
                                         np.array(((r,),)))
     K = P[:, 0] / (P[0, 0] + r)
     A = (np.eye(3) - np.outer(K, H[0])) @ F
-    C = scipy.linalg.solve_discrete_lyapunov(A, r * np.outer(K, K))
+    C = scipy.linalg.solve_discrete_lyapunov(A, r * np.outer(K, K), method='bilinear')
     return SteadyState(K=K, A=A, noise_std=np.sqrt(np.diag(C)))
 
 
