@@ -9,6 +9,7 @@ import numpy as np
 
 from tps_control.geometry import heading, wrap_angle
 from tps_control.quadrotor import QuadrotorController
+from tps_control.saturated_load import SaturatedLoadController
 from tps_control.slung_load import SlungLoadController
 
 from .plant.quadrotor import QuadrotorPlant
@@ -60,17 +61,31 @@ class FlightLog(TrackingLog):
 
 @dataclass
 class SlungLoadLog(TrackingLog):
-    """A slung-load flight; p is the load, P the vehicle; cable angles (phi, theta) of (2.5.2)."""
+    """A slung-load flight; p is the load, P the vehicle; cable angles (phi, theta) of (2.5.2).
+
+    ``commands`` holds the controller's command objects; ``command_field`` reads one field
+    of them (b_hat, lyapunov, integral, ... whichever the law provides) as an array.
+    """
 
     v: np.ndarray
     P: np.ndarray
     V: np.ndarray
     force: np.ndarray
-    b_hat: np.ndarray
     tension: np.ndarray
-    lyapunov: np.ndarray
     cable_angles: np.ndarray
     taut: np.ndarray
+    commands: np.ndarray
+
+    def command_field(self, name: str) -> np.ndarray:
+        return np.array([getattr(c, name) for c in self.commands])
+
+    @property
+    def b_hat(self) -> np.ndarray:
+        return self.command_field("b_hat")
+
+    @property
+    def lyapunov(self) -> np.ndarray:
+        return self.command_field("lyapunov")
 
     def cable_angle_std_deg(self, t0: float, t1: float) -> float:
         """The larger standard deviation of the two cable angles over [t0, t1] (deg)."""
@@ -112,13 +127,13 @@ def fly_quadrotor(controller: QuadrotorController, plant: QuadrotorPlant, durati
     return FlightLog(*_sampled_loop(plant, duration, control_rate, physics_step, control))
 
 
-def fly_slung_load(controller: SlungLoadController, plant: SlungLoadPlant, duration: float,
-                   control_rate: float = 200.0, physics_step: float = 1e-3) -> SlungLoadLog:
-    """Slung-load closed loop; cmd.force_world is held for 1/control_rate s."""
+def fly_slung_load(controller: SlungLoadController | SaturatedLoadController, plant: SlungLoadPlant,
+                   duration: float, control_rate: float = 200.0, physics_step: float = 1e-3) -> SlungLoadLog:
+    """Slung-load closed loop (either law); cmd.force_world is held for 1/control_rate s."""
     def control(t, s):
         cmd = controller.update(t, s.P, s.V, s.p, s.v)
-        row = (t, s.p, cmd.reference, s.v, s.P, s.V, cmd.force_world, cmd.b_hat, cmd.tension,
-               cmd.lyapunov, plant.cable_angles(), plant.taut)
+        row = (t, s.p, cmd.reference, s.v, s.P, s.V, cmd.force_world, cmd.tension,
+               plant.cable_angles(), plant.taut, cmd)
         return row, (cmd.force_world,)
 
     return SlungLoadLog(*_sampled_loop(plant, duration, control_rate, physics_step, control))
