@@ -1,0 +1,117 @@
+"""Physics backends for the SIL plant: one interface, several vehicles and engines.
+
+A backend advances the vehicle under collective thrust (N, along body z) and body torque
+(N m, FLU) -- what an autopilot's mixer asks of the motors -- and reports the vehicle's
+rigid-body state and the pose of every tracked body (for simulated mocap). Adding a
+system is one new class with this interface plus its parameters; ``make_backend`` maps
+a name to it.
+
+``QuadrotorModel`` is the thesis quadrotor (2.3.6) (``QuadrotorPlant``, RKMK4) with a
+flat ground at z = ground_z: the vehicle rests on it (level, at rest) while the thrust
+cannot lift it, and leaves it when it can -- enough for take-off and landing in SIL; the
+MuJoCo backend has real contacts.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from tps_control.geometry import heading, rot_z
+
+from .quadrotor import QuadrotorPlant, QuadrotorPlantParams, QuadrotorState
+
+
+@dataclass
+class RigidBodyState:
+    """p, v: world ENU (m, m/s); R: body-to-world; omega: body FLU (rad/s)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    R: np.ndarray
+    omega: np.ndarray
+
+
+class PhysicsBackend(Protocol):
+    t: float
+
+    def step(self, dt: float, thrust: float, torque: np.ndarray) -> None: ...
+
+    def vehicle(self) -> RigidBodyState: ...
+
+    def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]: ...
+
+    def apply_impulse(self, body: str, impulse: np.ndarray) -> None: ...
+
+    @property
+    def on_ground(self) -> bool: ...
+
+
+class QuadrotorModel:
+    """The thesis quadrotor with a ground plane; bodies: {vehicle_name: pose}."""
+
+    def __init__(self, params: QuadrotorPlantParams | None = None, state: QuadrotorState | None = None,
+                 vehicle_name: str = "uav1", ground_z: float = 0.0):
+        params = params if params is not None else QuadrotorPlantParams()
+        if params.inner_loop != "torque":
+            raise ValueError("QuadrotorModel takes thrust and torque: inner_loop must be 'torque'")
+        state = state if state is not None else QuadrotorState(p=np.array((0.0, 0.0, ground_z)))
+        self.plant = QuadrotorPlant(params, state)
+        self.vehicle_name = vehicle_name
+        self.ground_z = float(ground_z)
+        self._on_ground = False
+        self._ground_contact(0.0)
+
+    @property
+    def t(self) -> float:
+        return self.plant.t
+
+    @property
+    def on_ground(self) -> bool:
+        return self._on_ground
+
+    def step(self, dt: float, thrust: float, torque) -> None:
+        prm = self.plant.params
+        lift = min(max(float(thrust), 0.0), prm.thrust_max) * self.plant.state.R[2, 2]
+        if self._on_ground and lift <= prm.mass * prm.gravity:
+            self.plant.t += dt  # resting: the ground carries the rest of the weight
+            return
+        self.plant.step(dt, thrust, torque)
+        self._ground_contact(thrust)
+
+    def _ground_contact(self, thrust: float) -> None:
+        s = self.plant.state
+        self._on_ground = s.p[2] <= self.ground_z
+        if self._on_ground:  # touch-down: inelastic, the vehicle settles level
+            s.p[2] = self.ground_z
+            s.v = np.zeros(3)
+            s.omega = np.zeros(3)
+            s.R = rot_z(heading(s.R))
+
+    def vehicle(self) -> RigidBodyState:
+        s = self.plant.state
+        return RigidBodyState(s.p.copy(), s.v.copy(), s.R.copy(), s.omega.copy())
+
+    def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        s = self.plant.state
+        return {self.vehicle_name: (s.p.copy(), s.R.copy())}
+
+    def apply_impulse(self, body: str, impulse) -> None:
+        if body != self.vehicle_name:
+            raise ValueError(f"unknown body {body!r}; this backend has {self.vehicle_name!r}")
+        self.plant.state.v = self.plant.state.v + np.asarray(impulse, dtype=float) / self.plant.params.mass
+        self._on_ground = False
+
+
+BACKENDS = {("model", "quadrotor"): QuadrotorModel}
+
+
+def make_backend(engine: str, system: str, **kwargs) -> PhysicsBackend:
+    """Backend for (engine, system), e.g. ("model", "quadrotor"); a clear error otherwise."""
+    try:
+        cls = BACKENDS[(engine, system)]
+    except KeyError:
+        known = ", ".join(f"{e}/{s}" for e, s in sorted(BACKENDS))
+        raise ValueError(f"no physics backend {engine}/{system}; known: {known}") from None
+    return cls(**kwargs)
