@@ -69,11 +69,12 @@ def is_rotation(R: np.ndarray, tol: float = 1e-6) -> bool:
     R = np.asarray(R, dtype=float)
     if R.shape != (3, 3):
         return False
-    d = R.T @ R - _EYE3
-    err2 = float(np.sum(d * d))  # NaN/inf propagate here and fail the comparison
-    if not err2 <= tol * tol:
-        return False
     (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = R.tolist()
+    aa, bb, cc = a0 * a0 + a1 * a1 + a2 * a2, b0 * b0 + b1 * b1 + b2 * b2, c0 * c0 + c1 * c1 + c2 * c2
+    ab, ac, bc = a0 * b0 + a1 * b1 + a2 * b2, a0 * c0 + a1 * c1 + a2 * c2, b0 * c0 + b1 * c1 + b2 * c2
+    err2 = (aa - 1) ** 2 + (bb - 1) ** 2 + (cc - 1) ** 2 + 2 * (ab * ab + ac * ac + bc * bc)
+    if not err2 <= tol * tol:  # NaN/inf fail this comparison too
+        return False
     det = a0 * (b1 * c2 - c1 * b2) - b0 * (a1 * c2 - c1 * a2) + c0 * (a1 * b2 - b1 * a2)
     return det > 0.0
 

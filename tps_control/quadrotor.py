@@ -33,7 +33,7 @@ import numpy as np
 
 from .errors import ControllerInputError, finite_scalar, finite_vector, positive
 from .geometry import is_rotation
-from .vec3 import cross
+from .vec3 import cross, dot, lin
 from .tps import TPSController, TPSOutput
 from .trajectories import Trajectory
 
@@ -161,9 +161,10 @@ def _heading_error(R: np.ndarray, psi_ref: float) -> float:
 
     Zero when the desired heading is (numerically) parallel to r, where it is undefined.
     """
-    r, b1 = R[:, 2], R[:, 0]
-    d = np.array((math.cos(psi_ref), math.sin(psi_ref), 0.0))
-    c = d - float(r @ d) * r
-    if float(c @ c) < 1e-12:
+    (x0, _, z0), (x1, _, z1), (x2, _, z2) = R.tolist()
+    r, b1 = (z0, z1, z2), (x0, x1, x2)
+    d = (math.cos(psi_ref), math.sin(psi_ref), 0.0)
+    c = lin(1.0, d, -dot(r, d), r)
+    if dot(c, c) < 1e-12:
         return 0.0
-    return math.atan2(float(r @ cross(b1, c)), float(b1 @ c))
+    return math.atan2(dot(r, cross(b1, c)), dot(b1, c))

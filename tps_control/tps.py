@@ -153,7 +153,8 @@ class TPSController:
             p, v, n, omega, g, g_dot, g_ddot = self._checked(p, v, n, omega, g, g_dot, g_ddot)
         # Tuples of floats inside: see vec3 for why.
         p, v, n, omega, g, g_dot, g_ddot = (
-            tuple(map(float, x)) for x in (p, v, n, omega, g, g_dot, g_ddot)
+            x.tolist() if isinstance(x, np.ndarray) else [float(c) for c in x]
+            for x in (p, v, n, omega, g, g_dot, g_ddot)
         )
         c = _Steps12(self, p, v, n, g, g_dot, g_ddot)
         arr = np.array

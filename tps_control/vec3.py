@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-Vec = tuple  # (x, y, z) floats
+Vec = tuple  # (x, y, z) floats; lists of 3 floats work too
 
 
 def add(a: Vec, b: Vec) -> Vec:
@@ -25,6 +25,9 @@ def scale(c: float, a: Vec) -> Vec:
 
 def lin(*terms) -> Vec:
     """sum of c_i a_i for terms (c_1, a_1, c_2, a_2, ...)."""
+    if len(terms) == 4:  # the common case, unrolled
+        c, a, d, b = terms
+        return (c * a[0] + d * b[0], c * a[1] + d * b[1], c * a[2] + d * b[2])
     x = y = z = 0.0
     for i in range(0, len(terms), 2):
         c, a = terms[i], terms[i + 1]
