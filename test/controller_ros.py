@@ -120,6 +120,7 @@ class Harness:
                         for s in ('start', 'hold', 'land', 'reset_estimator')}
         self.controller = None
         self.now = 0.0
+        self.clock_values = []
 
     def add_controller(self, node):
         self.controller = node
@@ -157,14 +158,22 @@ class Harness:
 
     def set_clock(self, t: float):
         self.now = t
+        self.clock_values.append(t)
         self.clock_pub.publish(Clock(clock=to_time(t)))
 
     def send_odom(self, t, p, q, v_body, w_body, **frames):
         self.odom_pub.publish(odom_msg(t, p, q, v_body, w_body, **frames))
 
-    def step(self, t, state=None, settle: float = 0.01, **frames):
-        """Odometry stamped t (if state), a short spin so it arrives, then the clock to t."""
+    def step(self, t, state=None, settle: float = 0.01, lead: float = 0.005, **frames):
+        """Odometry stamped t (if state), then the clock to t, each followed by a short spin.
+
+        The odometry goes out while the clock reads t - lead at the latest (the clock is
+        moved there first if it is further behind), so that it is not 'from the future'
+        (max_future_s = 0.02) and the tick at t can use it."""
         if state is not None:
+            if self.now < t - lead - 1e-12:
+                self.set_clock(t - lead)
+                self.spin(settle)
             self.send_odom(t, *state, **frames)
             self.spin(settle)
         self.set_clock(t)
@@ -194,6 +203,7 @@ class Harness:
         for arr in reversed(self.diags):
             for st in arr.status:
                 if st.name.startswith('tps_controller'):
-                    return {kv.key: kv.value for kv in st.values} | {'_level': st.level,
+                    level = st.level if isinstance(st.level, int) else ord(st.level)
+                    return {kv.key: kv.value for kv in st.values} | {'_level': level,
                                                                     '_message': st.message}
         return {}

@@ -105,10 +105,10 @@ def test_verdicts():
     assert (v.action, v.reason) == (HOLD, 'tracking lost (/uav1/tracking_lost)')
     out = offer(gate(), 10.0, 10.0, p=(3.2, 0.0, 1.0))
     v = assess(10.31, {'/uav1/odom': out}, 0.1, tl, LIMITS)  # outside beats stale
-    assert (v.action, v.reason) == (ABORT, 'outside geofence x=3.20 > 2.50 (/uav1/odom)')
+    assert (v.action, v.reason) == (ABORT, 'outside geofence x=3.200 > 2.5 (/uav1/odom)')
     low = offer(gate(), 10.0, 10.0, p=(0.0, 0.0, -0.2))
     assert assess(10.0, {'/uav1/odom': low}, 0.1, tl, LIMITS).reason.startswith(
-        'outside geofence z=-0.20 < -0.10')
+        'outside geofence z=-0.200 < -0.1')
 
 
 def test_force_level_limits_tilt_then_thrust():
@@ -142,7 +142,7 @@ def test_rate_levels_clip_thrust_and_only_flag_tilt():
 # -- supervisor ----------------------------------------------------------------------------
 OKV = Verdict(OK, '', '')
 STALE = Verdict(HOLD, 'stale:/uav1/odom', 'odometry stale 0.31 s on /uav1/odom')
-OUT = Verdict(ABORT, 'fence:/uav1/odom', 'outside geofence x=3.20 > 2.50 (/uav1/odom)')
+OUT = Verdict(ABORT, 'fence:/uav1/odom', 'outside geofence x=3.200 > 2.5 (/uav1/odom)')
 
 
 def sup():
@@ -190,7 +190,7 @@ def test_geofence_abort_latches_until_a_service_call():
     s.start(1.0, OKV, here())
     s.tick(2.0, OUT, here())
     assert (s.mode, s.output) == ('ABORT', False)
-    assert s.request == 'ABORT: outside geofence x=3.20 > 2.50 (/uav1/odom)'
+    assert s.request == 'ABORT: outside geofence x=3.200 > 2.5 (/uav1/odom)'
     s.tick(2.1, OKV, here())  # back inside: still latched
     assert (s.mode, s.output) == ('ABORT', False)
     assert s.hold(2.2, OUT, here())[0] is False

@@ -46,12 +46,12 @@ VERDICT_OK = Verdict(OK, "", "")
 
 
 def fence_violation(p: np.ndarray, limits: Limits) -> str:
-    """'' inside the box, else which bound is crossed, e.g. 'x=3.20 > 2.50'."""
+    """'' inside the box, else which bound is crossed, e.g. 'x=3.200 > 2.5'."""
     for i, axis in enumerate("xyz"):
         if p[i] < limits.fence_min[i]:
-            return f"{axis}={p[i]:.2f} < {limits.fence_min[i]:.2f}"
+            return f"{axis}={p[i]:.3f} < {limits.fence_min[i]:g}"
         if p[i] > limits.fence_max[i]:
-            return f"{axis}={p[i]:.2f} > {limits.fence_max[i]:.2f}"
+            return f"{axis}={p[i]:.3f} > {limits.fence_max[i]:g}"
     return ""
 
 
