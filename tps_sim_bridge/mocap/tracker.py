@@ -120,12 +120,12 @@ class BodyTracker:
         """Check and fuse one frame (``now``: node clock at receipt, s). Returns the
         estimate to publish (None unless TRACKING) and the rejection reason, if any."""
         cfg = self.cfg
-        if not raw.visible:
-            return self._reject(Reject.NOT_VISIBLE)
         why = check_stamp(raw.stamp, now, self.last_stamp, cfg.stamps)
         if why is not None:
             return self._reject(why)
-        self.stats.add(raw.stamp, now, raw.frame_number)
+        self.stats.add(raw.stamp, now, raw.frame_number)   # delivered, so not a dropout
+        if not raw.visible:
+            return self._reject(Reject.NOT_VISIBLE)
         p_M = finite_position(raw.position)
         if isinstance(p_M, Reject):
             return self._reject(p_M)
