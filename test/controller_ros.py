@@ -161,6 +161,14 @@ class Harness:
         self.clock_values.append(t)
         self.clock_pub.publish(Clock(clock=to_time(t)))
 
+    def hold_clock(self, t: float, seconds: float = 0.5):
+        """Publish the clock t repeatedly for a while: right after discovery a message can
+        still be lost while the far side completes matching (best-effort reader)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.set_clock(t)
+            self.spin(0.02)
+
     def send_odom(self, t, p, q, v_body, w_body, **frames):
         self.odom_pub.publish(odom_msg(t, p, q, v_body, w_body, **frames))
 
