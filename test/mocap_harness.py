@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable, Dict, List, Optional
+from typing import Callable, Dict, List
 
 import numpy as np
 import rclpy
@@ -20,6 +20,9 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
                        qos_profile_sensor_data)
 from std_msgs.msg import Bool
 
+# best-effort like the node's publisher, deep enough that a busy test never overwrites one
+PROBE_ODOM = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                        history=HistoryPolicy.KEEP_LAST, depth=500)
 LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      history=HistoryPolicy.KEEP_LAST, depth=1)
@@ -67,7 +70,7 @@ class Harness:
         self.odom[ns] = []
         self.lost[ns] = []
         self.probe.create_subscription(Odometry, f'/{ns}/odom', self.odom[ns].append,
-                                       qos_profile_sensor_data)
+                                       PROBE_ODOM)
         self.probe.create_subscription(Bool, f'/{ns}/tracking_lost',
                                        lambda m: self.lost[ns].append(m.data), LATCHED)
 

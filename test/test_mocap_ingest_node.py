@@ -195,3 +195,32 @@ def test_missing_bodies_fails_start_up(ros_env, console_script):
     r = Proc([console_script('mocap_ingest')], ros_env).wait(timeout=30)   # no YAML
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert "invalid parameter 'bodies': missing or empty" in r.stderr
+
+
+def test_use_sim_time_stamps_are_checked_against_the_sim_clock(ros_env):
+    """With use_sim_time, frames stamped at sim time 100 s are fresh (they would be ~56 years
+    old against the wall clock and dropped as too old)."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    h = Harness(int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        h.start_node(source='topic', bodies=['uav1'], recovery_frames=3, use_sim_time=True)
+        h.watch('uav1')
+        clock = h.probe.create_publisher(Clock, '/clock', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        h.wait_matched('uav1', 'uav1')
+        assert h.spin_until(lambda: clock.get_subscription_count() > 0, 10.0)
+        frames = []
+        for k in range(40):
+            t_ns = 100_000_000_000 + 5_000_000 * k
+            c = Clock()
+            c.clock.sec, c.clock.nanosec = divmod(t_ns + 1_000_000, 1_000_000_000)
+            clock.publish(c)
+            h.spin_for(0.002)
+            frames += stream(h, 'uav1', [(t_ns, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1.0))])
+        h.spin_for(0.3)
+    finally:
+        h.close()
+    got = [stamp_ns(m.header.stamp) for m in h.odom['uav1']]
+    assert got == frames[2:]
