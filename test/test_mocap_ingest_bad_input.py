@@ -13,8 +13,9 @@ pytestmark = pytest.mark.ros
 BODY = 'uav1'
 STATUS = 'mocap_ingest: uav1'
 SOURCE = 'mocap_ingest: source'
-PARAMS = dict(source='topic', bodies=[BODY], recovery_frames=3, stale_timeout_s=0.1,
+PARAMS = dict(source='topic', bodies=[BODY], recovery_frames=3, stale_timeout_s=0.25,
               diagnostics_period_s=0.2, tracking_lost_period_s=0.5)
+RATE = 100.0     # Hz: the node's input queue (keep last 5) then bridges a 50 ms stall here
 
 
 @pytest.fixture
@@ -30,10 +31,10 @@ def h(ros_env):
 def run(h, bad_frames, n_before=20, n_after=20):
     """Valid hover frames, then ``bad_frames``, then valid ones; returns (good stamps,
     bad stamps, odometry received)."""
-    good = stream(h, BODY, hover(n_before))
-    bad = stream(h, BODY, bad_frames)
-    good += stream(h, BODY, hover(n_after))
-    h.spin_for(0.4)                                   # last messages and a diagnostics round
+    good = stream(h, BODY, hover(n_before), RATE)
+    bad = stream(h, BODY, bad_frames, RATE)
+    good += stream(h, BODY, hover(n_after), RATE)
+    h.spin_for(0.5)                                   # last messages and a diagnostics round
     return good, bad, list(h.odom[BODY])
 
 
@@ -77,11 +78,11 @@ def test_future_and_far_past_stamps_dropped(h):
 
 
 def test_duplicate_and_out_of_order_frames_dropped(h):
-    good = stream(h, BODY, hover(20))
+    good = stream(h, BODY, hover(20), RATE)
     bad = stream(h, BODY, [(good[-1], (0, 0, 1.0), (0, 0, 0, 1)),               # duplicate
-                           (good[-2], (0, 0, 1.0), (0, 0, 0, 1))])              # older
-    good += stream(h, BODY, hover(10))
-    h.spin_for(0.4)
+                           (good[-2], (0, 0, 1.0), (0, 0, 0, 1))], RATE)        # older
+    good += stream(h, BODY, hover(10), RATE)
+    h.spin_for(0.5)
     got = published_stamps(h.odom[BODY])
     assert got == good[2:]                         # each stamp once, increasing
     assert counter(h, 'rejected_duplicate') == 1
@@ -98,19 +99,19 @@ def test_position_and_attitude_jumps_rejected(h):
 
 
 def test_dropout_burst_goes_stale_then_recovers(h):
-    good = stream(h, BODY, hover(20))
+    good = stream(h, BODY, hover(20), RATE)
     assert h.spin_until(lambda: h.lost[BODY] and h.lost[BODY][-1] is False, 3.0)
-    h.spin_for(0.4)                                  # 80 frames missing: > stale_timeout_s
+    h.spin_for(0.6)                                  # 60 frames missing: > stale_timeout_s
     assert h.lost[BODY][-1] is True
     level, message, values = h.last_status(STATUS)
     assert level == 2 and 'stale' in message and values['state'] == 'stale'
     assert published_stamps(h.odom[BODY]) == good[2:]   # odometry stopped with the frames
-    more = stream(h, BODY, hover(20))
+    more = stream(h, BODY, hover(20), RATE)
     assert h.spin_until(lambda: h.lost[BODY][-1] is False, 3.0)
     level, _, values = h.last_status(STATUS)         # sent on the change back to tracking
     assert level == 0 and values['state'] == 'tracking'
-    assert int(values['dropouts']) >= 60
-    h.spin_for(0.4)
+    assert int(values['dropouts']) >= 50
+    h.spin_for(0.5)
     got = published_stamps(h.odom[BODY])
     assert got == good[2:] + more[2:]                # recovery_frames again after the gap
 
@@ -123,8 +124,8 @@ def test_unknown_and_never_seen_bodies_reported_not_published(ros_env):
         h.wait_matched('uav1', 'uav1')
         ghost = h.pose_pub('ghost')
         assert h.spin_until(lambda: ghost.get_subscription_count() == 0, 1.0)
-        stream(h, 'ghost', hover(30))
-        stream(h, 'uav1', hover(30))
+        stream(h, 'ghost', hover(30), RATE)
+        stream(h, 'uav1', hover(30), RATE)
         h.spin_for(0.5)
         level, message, values = h.last_status(SOURCE)
         assert values['unknown_bodies'] == 'ghost' and level == 1 and 'ghost' in message
