@@ -1,0 +1,83 @@
+"""Load-system adapters of the controller node (no rclpy); imported by tps_control.systems.
+
+``slung_load``: SlungLoadController (Section 2.4) steering the load along the trajectory,
+with the projected thrust-disturbance estimator. Inputs: the vehicle odometry (P, V) and the
+load odometry (p, v). Output level: ``force`` only (the law's output is the world force
+U r on the vehicle; turning it into rates or torques needs an attitude loop the thesis
+leaves to the autopilot). ``mass`` is the vehicle mass M.
+
+``slung_load_saturated`` (Section 2.5) registers here once tps_control.slung_load provides
+SaturatedLoadController.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .disturbance import ThrustDisturbanceEstimator
+from .geometry import heading
+from .node_config import BOOL, DOUBLE, STRING, ConfigError, ParamSpec
+from .slung_load import SlungLoadController, SlungLoadParams
+from .supervisor import Anchor
+from .systems import Command, SystemAdapter, register
+
+LOAD_PARAMS = (
+    ParamSpec("load_mass", DOUBLE, "load mass m (kg)", lo=0.0, hi=100.0, lo_open=True),
+    ParamSpec("cable_length", DOUBLE, "cable length L (m)", lo=0.0, hi=20.0, lo_open=True),
+    ParamSpec("load_frame", STRING, "expected child_frame_id of the load odometry",
+              "load/base_link"),
+    ParamSpec("cable_tolerance_m", DOUBLE, "a measured |P - p| further than this from L is "
+              "refused as a bad state (slack cable or mocap glitch) (m)", 0.05, lo=0.0, hi=1.0,
+              lo_open=True),
+    ParamSpec("use_estimator", BOOL, "estimate the thrust disturbance b (2.4.24)-(2.4.28)", True),
+    ParamSpec("estimator_k_b", DOUBLE, "estimator gain k_b (2.4.26)", 5.0, lo=0.0, hi=1e4,
+              lo_open=True),
+    ParamSpec("estimator_eps", DOUBLE, "projection margin eps (N)", 0.3, lo=0.0, hi=100.0,
+              lo_open=True),
+    ParamSpec("estimator_b_max", DOUBLE, "bound on |b| (N)", 0.5, lo=0.0, hi=100.0),
+)
+
+
+@register
+class SlungLoadAdapter(SystemAdapter):
+    name = "slung_load"
+    inputs = ("vehicle", "load")
+    levels = ("force",)
+    params = LOAD_PARAMS
+    state_labels = ("e_x", "e_y", "e_z", "e_norm", "V", "W", "xi", "ref_x", "ref_y", "ref_z",
+                    "yaw_ref", "b_hat", "tension")
+
+    def __init__(self, config):
+        super().__init__(config)
+        v = config.values
+        hover = (v["mass"] + v["load_mass"]) * v["gravity"]
+        if not hover < v["thrust_max"]:
+            raise ConfigError("thrust_max", f"{v['thrust_max']} N must exceed the hover thrust "
+                              f"(mass + load_mass) * gravity = {hover:.4g} N")
+        est = (ThrustDisturbanceEstimator(v["estimator_k_b"], v["estimator_eps"], v["estimator_b_max"])
+               if v["use_estimator"] else None)
+        params = SlungLoadParams(M=v["mass"], m=v["load_mass"], L=v["cable_length"],
+                                 gravity=v["gravity"])
+        self.core = SlungLoadController(params, config.trajectory(), tps=config.tps(), estimator=est,
+                                        cable_tolerance=v["cable_tolerance_m"])
+
+    def set_trajectory(self, trajectory) -> None:
+        self.core.trajectory = trajectory
+
+    def anchor(self, samples: dict) -> Anchor:
+        return Anchor(samples["load"].p.copy(), heading(samples["vehicle"].R))
+
+    def compute(self, t: float, samples: dict) -> Command:
+        veh, load = samples["vehicle"], samples["load"]
+        cmd = self.core.update(t, veh.p, veh.v, load.p, load.v)
+        e = cmd.position_error
+        monitor = (*e, float(np.linalg.norm(e)), cmd.lyapunov, cmd.lyapunov_rate, cmd.tps.xi,
+                   *cmd.reference, cmd.yaw_reference, cmd.b_hat, cmd.tension)
+        return Command(cmd.force_world, cmd.thrust, None, None, cmd.yaw_reference, monitor)
+
+    def reset_estimator(self) -> tuple[bool, str]:
+        est = self.core.estimator
+        if est is None:
+            return False, "use_estimator is false: no estimator to reset"
+        old = est.b_hat
+        est.reset(0.0)
+        return True, f"b_hat reset to 0 (was {old:.4g} N)"
