@@ -62,6 +62,9 @@ setup(
             'tps_ping = tps_sim_bridge.ping_node:main',
             'tps_controller = tps_control.controller_node:main',
             'mocap_ingest = tps_sim_bridge.mocap_ingest_node:main',
+            'bag_record = tps_sim_bridge.bag_record_node:main',
+            'bag_replay = tps_sim_bridge.bag_replay_node:main',
+            'flight_report = tps_sim_bridge.flight_report:main',
             # --- end of console scripts ----------------------------------------------
         ],
     },

@@ -1,0 +1,89 @@
+"""The rclpy side shared by bag_record and bag_replay (imported by those nodes only).
+
+* message classes from type names ('nav_msgs/msg/Odometry');
+* QoS between rclpy profiles, the rosbags records stored in the metadata, and the rule
+  that picks a subscription QoS compatible with every publisher seen;
+* SIGINT/SIGTERM as a flag polled by the spin loops (the bag must be closed by us, not by
+  rclpy's default handler raising in the middle of a write).
+"""
+from __future__ import annotations
+
+import importlib
+import signal
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .io import BagError, qos as bag_qos
+
+
+def message_class(msgtype: str):
+    """'pkg/msg/Name' -> the rclpy message class, or BagError naming the type."""
+    parts = msgtype.split("/")
+    if len(parts) != 3 or parts[1] != "msg":
+        raise BagError(f"message type {msgtype!r} is not of the form pkg/msg/Name")
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
+    except (ImportError, AttributeError):
+        raise BagError(f"message type {msgtype!r} is not installed in this environment") from None
+
+
+def subscription_qos(publishers, depth: int) -> QoSProfile:
+    """A subscription QoS that matches every publisher in ``publishers`` (rclpy
+    TopicEndpointInfo): reliable only if all are reliable (a reliable reader does not
+    match a best-effort writer), transient_local only if all are (late-joining gets the
+    latched message, e.g. tracking_lost and controller/status)."""
+    pubs = list(publishers)
+    reliable = bool(pubs) and all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                                  for p in pubs)
+    latched = bool(pubs) and all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                 for p in pubs)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+def offered_qos(publishers) -> list:
+    """The publishers' QoS as rosbags records (stored in metadata.yaml like rosbag2 does)."""
+    out = []
+    for p in publishers:
+        q = p.qos_profile
+        out.append(bag_qos(q.reliability == ReliabilityPolicy.RELIABLE,
+                           q.durability == DurabilityPolicy.TRANSIENT_LOCAL, max(int(q.depth), 1)))
+    return out
+
+
+def publisher_qos(offered: list) -> QoSProfile:
+    """Replay QoS from the stored offered profiles: reliable / transient_local if the first
+    recorded publisher was (as `ros2 bag play` does); best-effort volatile when unknown."""
+    from rosbags.interfaces import QosDurability, QosReliability
+    reliable = bool(offered) and offered[0].reliability == QosReliability.RELIABLE
+    latched = bool(offered) and offered[0].durability == QosDurability.TRANSIENT_LOCAL
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(offered[0].depth, 10) if offered else 10,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+class StopFlag:
+    """SIGINT/SIGTERM -> ``count`` (polled); ``restore()`` puts the old handlers back."""
+
+    def __init__(self):
+        self.count = 0
+        self.signal = None
+        self._old = {}
+
+    def _handler(self, signum, frame):
+        self.count += 1
+        self.signal = signal.Signals(signum).name
+
+    def install(self):
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old[s] = signal.signal(s, self._handler)
+        return self
+
+    def restore(self):
+        for s, h in self._old.items():
+            signal.signal(s, h)
