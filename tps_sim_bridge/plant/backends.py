@@ -13,6 +13,7 @@ MuJoCo backend has real contacts.
 """
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -104,7 +105,21 @@ class QuadrotorModel:
         self._on_ground = False
 
 
-BACKENDS = {("model", "quadrotor"): QuadrotorModel}
+def _lazy(module: str, name: str):
+    """Factory importing ``module`` on first use (MuJoCo loads only when asked for; and the
+    backends that import RigidBodyState from here do not import-cycle)."""
+    def make(**kwargs):
+        return getattr(importlib.import_module(module, __package__), name)(**kwargs)
+    make.__name__ = name
+    return make
+
+
+BACKENDS = {
+    ("model", "quadrotor"): QuadrotorModel,
+    ("model", "slung_load"): _lazy(".quadrotor_load", "QuadrotorLoadModel"),
+    ("mujoco", "quadrotor"): _lazy(".mujoco_backend", "MujocoQuadrotor"),
+    ("mujoco", "slung_load"): _lazy(".mujoco_backend", "MujocoSlungLoad"),
+}
 
 
 def make_backend(engine: str, system: str, **kwargs) -> PhysicsBackend:

@@ -30,6 +30,8 @@ import numpy as np
 from tps_control.errors import finite_vector, positive
 from tps_control.slung_load import SlungLoadParams
 
+from . import cable
+
 _E3 = np.array((0.0, 0.0, 1.0))
 
 
@@ -96,10 +98,7 @@ class SlungLoadPlant:
 
     def _tension(self, p, v, P, V, f) -> float:
         M, m, L = self.params.M, self.params.m, self.params.L
-        d = P - p
-        n = d / math.sqrt(float(d @ d))
-        dv = V - v
-        return M * m / (M + m) * (float(n @ f) / M + float(dv @ dv) / L)
+        return cable.tension(1.0 / M, 1.0 / m, L, p, v, P, V, f / M, np.zeros(3))  # gravity cancels
 
     def _field(self, y: np.ndarray, u: np.ndarray, taut: bool) -> np.ndarray:
         prm = self.params
@@ -155,15 +154,7 @@ class SlungLoadPlant:
         inelastic impulse along n that removes the relative radial velocity.
         """
         s, prm = self.state, self.params
-        M, m, L = prm.M, prm.m, prm.L
-        d = s.P - s.p
-        n = d / math.sqrt(float(d @ d))
-        com = (M * s.P + m * s.p) / (M + m)
-        s.P = com + (m / (M + m)) * L * n
-        s.p = com - (M / (M + m)) * L * n
-        vr = float(n @ (s.V - s.v))
-        s.V = s.V - (m / (M + m)) * vr * n
-        s.v = s.v + (M / (M + m)) * vr * n
+        s.p, s.v, s.P, s.V = cable.project(1.0 / prm.M, 1.0 / prm.m, prm.L, s.p, s.v, s.P, s.V)
 
     def _apply_pushes(self, t_end: float) -> None:
         while self.pushes and self.pushes[0].t < t_end:

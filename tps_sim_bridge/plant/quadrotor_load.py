@@ -1,0 +1,225 @@
+"""Model backend ("model", "slung_load"): rigid-body quadrotor + point-mass load on a cable.
+
+The vehicle is the rigid body of (2.3.6) (p, v, R, omega; collective thrust T along body z
+and body torque tau, FLU), the load a point mass m on a massless cable of length L attached
+at the vehicle's centre of mass, so the cable acts on the vehicle's translation only:
+
+    taut:   M P'' = T R e3 - M g e3 - T_c n,    m p'' = T_c n - m g e3,
+            T_c = mu [n^T (T R e3)/M + |V - v|^2 / L]          (``cable.tension``)
+    slack:  T_c = 0 (both ends fly freely)
+    J omega' = tau - omega x J omega,    R' = R S(omega)
+
+(thesis notation: P, V vehicle; p, v load; n = (P - p)/|P - p|). The branch is chosen at
+the start of a step (taut while |P - p| >= L - tol and T_c > 0), the step is RKMK4
+(``so3_integrator``) with the inputs held, and afterwards a taut cable is projected back
+onto |P - p| = L, (P - p)^T (V - v) = 0 (mass-weighted: centre of mass and momentum kept);
+a slack cable that overshot its length re-tensions inelastically by the same projection.
+
+Ground at z = ground_z, simply: the vehicle rests on it (level, at rest) while its lift
+cannot carry its own weight, as in ``backends.QuadrotorModel``; the load stops on it
+(z = ground_z, velocity zeroed: inelastic with friction), which leaves the cable slack or
+at its length. While the vehicle rests, it is immovable for the cable (inverse mass 0).
+Bodies: {vehicle_name: (P, R), "load": (p, I)}.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tps_control.errors import finite_scalar, finite_vector, positive
+from tps_control.geometry import cross, heading, is_rotation, rot_z
+
+from . import cable
+from .backends import RigidBodyState
+from .quadrotor import QuadrotorPlantParams, QuadrotorState
+from .so3_integrator import rkmk4_step
+
+_E3 = np.array((0.0, 0.0, 1.0))
+LOAD = "load"
+
+
+def default_load_position(P: np.ndarray, L: float, ground_z: float) -> np.ndarray:
+    """Hanging L below the vehicle if it is that high; otherwise on the ground, 0.5 L behind
+    it (world -x) when that is within the cable's reach, else right below it."""
+    h = float(P[2]) - ground_z
+    if h >= L:
+        return P - L * _E3
+    if h * h + 0.25 * L * L <= L * L:
+        return np.array((P[0] - 0.5 * L, P[1], ground_z))
+    return np.array((P[0], P[1], ground_z))
+
+
+class QuadrotorLoadModel:
+    """Rigid-body quadrotor with a slung point-mass load; the PhysicsBackend interface.
+
+    params: vehicle (mass, inertia, thrust_max, torque_max; inner_loop must be "torque");
+    load_mass (kg), cable_length (m); state: the vehicle's initial state (default: resting
+    at the origin on the ground); load_position/load_velocity: the load's (default:
+    ``default_load_position``).
+    """
+
+    def __init__(self, params: QuadrotorPlantParams | None = None, state: QuadrotorState | None = None,
+                 load_mass: float = 0.144, cable_length: float = 0.5, load_position=None,
+                 load_velocity=(0.0, 0.0, 0.0), vehicle_name: str = "uav1", ground_z: float = 0.0,
+                 slack_tolerance: float = 1e-9):
+        self.params = params if params is not None else QuadrotorPlantParams()
+        if self.params.inner_loop != "torque":
+            raise ValueError("QuadrotorLoadModel takes thrust and torque: inner_loop must be 'torque'")
+        self.m = positive("load_mass", load_mass)
+        self.L = positive("cable_length", cable_length)
+        self.ground_z = finite_scalar("ground_z", ground_z)
+        s = state.copy() if state is not None else QuadrotorState(p=np.array((0.0, 0.0, self.ground_z)))
+        if not is_rotation(s.R):
+            raise ValueError("initial R is not a rotation matrix")
+        self.P, self.V, self.R, self.omega = (finite_vector("state.p", s.p), finite_vector("state.v", s.v),
+                                              s.R.copy(), finite_vector("state.omega", s.omega))
+        if load_position is None:
+            load_position = default_load_position(self.P, self.L, self.ground_z)
+        self.p = finite_vector("load_position", load_position)
+        self.v = finite_vector("load_velocity", load_velocity)
+        length = float(np.linalg.norm(self.P - self.p))
+        if length > self.L * (1 + 1e-9):
+            raise ValueError(f"load_position is {length:.6g} m from the vehicle, beyond cable_length {self.L}")
+        if self.p[2] < self.ground_z or self.P[2] < self.ground_z:
+            raise ValueError(f"vehicle and load must start at or above ground_z = {self.ground_z}")
+        self.vehicle_name = vehicle_name
+        self.slack_tolerance = float(slack_tolerance)
+        self.t = 0.0
+        self.retensions = 0
+        self.last_tension = 0.0
+        self._Jinv = np.linalg.inv(self.params.inertia)
+        self._on_ground = False
+        self.taut = length >= self.L - self.slack_tolerance
+        self._ground_contact()
+
+    # -- PhysicsBackend -------------------------------------------------------------
+    @property
+    def on_ground(self) -> bool:
+        return self._on_ground
+
+    def step(self, dt: float, thrust: float, torque) -> None:
+        prm = self.params
+        dt = positive("dt", dt)
+        T = min(max(finite_scalar("thrust", thrust), 0.0), prm.thrust_max)
+        tau = np.clip(finite_vector("torque", torque), -prm.torque_max, prm.torque_max)
+        if self._on_ground and T * self.R[2, 2] <= prm.mass * prm.gravity:
+            self._step_load_only(dt)  # the vehicle rests: the ground carries its weight
+        else:
+            self._on_ground = False
+            self._step_coupled(dt, T, tau)
+        self.t += dt
+        self._ground_contact()
+
+    def vehicle(self) -> RigidBodyState:
+        return RigidBodyState(self.P.copy(), self.V.copy(), self.R.copy(), self.omega.copy())
+
+    def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        return {self.vehicle_name: (self.P.copy(), self.R.copy()), LOAD: (self.p.copy(), np.eye(3))}
+
+    def body_velocities(self) -> dict[str, np.ndarray]:
+        """World velocities (m/s) of the bodies, for drag models."""
+        return {self.vehicle_name: self.V.copy(), LOAD: self.v.copy()}
+
+    def apply_impulse(self, body: str, impulse) -> None:
+        J = finite_vector("impulse", impulse)
+        if body == self.vehicle_name:
+            self.V = self.V + J / self.params.mass
+            self._on_ground = False
+        elif body == LOAD:
+            self.v = self.v + J / self.m
+        else:
+            raise ValueError(f"unknown body {body!r}; this backend has {self.vehicle_name!r} and 'load'")
+        if self.taut and self._separating():  # the taut cable transmits the radial part at once
+            self._project()
+
+    # -- diagnostics ----------------------------------------------------------------
+    def cable_tension(self, thrust: float = 0.0) -> float:
+        """Tension (N) the taut cable carries now under this thrust; 0 when slack."""
+        if not self.taut:
+            return 0.0
+        return max(0.0, self._tension(self.P, self.V, self.R, self.p, self.v, thrust))
+
+    def energy(self) -> float:
+        """Kinetic + potential energy (J) of vehicle and load."""
+        prm = self.params
+        return float(0.5 * prm.mass * self.V @ self.V + 0.5 * self.omega @ prm.inertia @ self.omega
+                     + 0.5 * self.m * self.v @ self.v + prm.gravity * (prm.mass * self.P[2] + self.m * self.p[2]))
+
+    def momentum(self) -> np.ndarray:
+        return self.params.mass * self.V + self.m * self.v
+
+    # -- internals ------------------------------------------------------------------
+    def _inv_M(self) -> float:
+        return 0.0 if self._on_ground else 1.0 / self.params.mass
+
+    def _tension(self, P, V, R, p, v, T) -> float:
+        a_q = (T / self.params.mass) * R[:, 2]  # gravity is common to both ends: it cancels
+        return cable.tension(self._inv_M(), 1.0 / self.m, self.L, p, v, P, V, a_q, np.zeros(3))
+
+    def _step_coupled(self, dt: float, T: float, tau: np.ndarray) -> None:
+        prm = self.params
+        M, m, g, J, Jinv = prm.mass, self.m, prm.gravity, prm.inertia, self._Jinv
+        taut = self.taut and self._tension(self.P, self.V, self.R, self.p, self.v, T) > 0.0
+        tensions = []
+
+        def f(t, x, R):
+            P, V, w, p, v = x[0:3], x[3:6], x[6:9], x[9:12], x[12:15]
+            acc_q = (T / M) * R[:, 2] - g * _E3
+            acc_l = -g * _E3
+            if taut:
+                Tc = self._tension(P, V, R, p, v, T)
+                tensions.append(Tc)
+                n, _ = cable.direction(p, P)
+                acc_q = acc_q - (Tc / M) * n
+                acc_l = acc_l + (Tc / m) * n
+            return np.concatenate((V, acc_q, Jinv @ (tau - cross(w, J @ w)), v, acc_l)), w
+
+        x0 = np.concatenate((self.P, self.V, self.omega, self.p, self.v))
+        x1, self.R = rkmk4_step(f, self.t, x0, self.R, dt)
+        self.P, self.V, self.omega, self.p, self.v = x1[0:3], x1[3:6], x1[6:9], x1[9:12], x1[12:15]
+        self.last_tension = tensions[0] if tensions else 0.0
+        self._after_step(taut)
+
+    def _step_load_only(self, dt: float) -> None:
+        """The vehicle rests: the load flies freely (exact for a particle) and, if that
+        stretches the cable, is projected back with the vehicle immovable (inverse mass 0)."""
+        g = self.params.gravity
+        self.p = self.p + dt * self.v - 0.5 * g * dt * dt * _E3
+        self.v = self.v - g * dt * _E3
+        self.last_tension = 0.0
+        length = float(np.linalg.norm(self.P - self.p))
+        if length > self.L:
+            self._project()
+            self.retensions += 0 if self.taut else 1
+        self.taut = length >= self.L - self.slack_tolerance
+
+    def _after_step(self, taut: bool) -> None:
+        length = float(np.linalg.norm(self.P - self.p))
+        if taut:
+            self._project()
+        elif length > self.L:  # a slack cable snaps taut: inelastic re-tension
+            self._project()
+            self.retensions += 1
+        self.taut = taut or length >= self.L - self.slack_tolerance
+
+    def _separating(self) -> bool:
+        n, _ = cable.direction(self.p, self.P)
+        return float(n @ (self.V - self.v)) > 0.0
+
+    def _project(self) -> None:
+        self.p, self.v, self.P, self.V = cable.project(self._inv_M(), 1.0 / self.m, self.L,
+                                                       self.p, self.v, self.P, self.V)
+
+    def _ground_contact(self) -> None:
+        if self.P[2] <= self.ground_z:  # touch-down: inelastic, the vehicle settles level
+            self._on_ground = True
+            self.P[2] = self.ground_z
+            self.V = np.zeros(3)
+            self.omega = np.zeros(3)
+            self.R = rot_z(heading(self.R))
+        if self.p[2] <= self.ground_z:  # the load stops on the ground
+            self.p[2] = self.ground_z
+            self.v = np.zeros(3)
+            if self.taut and float(np.linalg.norm(self.P - self.p)) < self.L - self.slack_tolerance:
+                self.taut = False
