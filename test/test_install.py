@@ -17,6 +17,23 @@ NOT_SOURCE = {'.git', '.venv', 'build', 'install', 'log', 'out', '.ros_home',
               '.pytest_cache', '.hypothesis', '.benchmarks'}
 
 
+def tps_lab_scripts() -> dict:
+    """name -> 'module:function' of every console script the tps_lab distribution declares."""
+    eps = importlib.metadata.distribution('tps_lab').entry_points
+    return {ep.name: ep.value for ep in eps if ep.group == 'console_scripts'}
+
+
+def test_every_node_is_a_console_script_that_imports(console_script):
+    scripts = tps_lab_scripts()
+    assert {'tps_ping', 'tps_controller', 'mocap_ingest'} <= set(scripts)
+    for name, target in scripts.items():
+        assert os.access(console_script(name), os.X_OK), name
+        module, func = target.split(':')
+        probe = subprocess.run([sys.executable, '-c', f'import {module} as m; assert callable(m.{func})'],
+                               capture_output=True, text=True, timeout=60)
+        assert probe.returncode == 0, (name, probe.stderr)
+
+
 def test_console_script_on_venv_path(ros_env, console_script):
     exe = console_script('tps_ping')
     assert os.access(exe, os.X_OK)
@@ -58,7 +75,8 @@ def test_colcon_build_and_run_from_install(tmp_path, ros_env):
     assert 'Finished <<< tps_lab' in build.stdout + build.stderr
     prefix = tmp_path / 'install' / 'tps_lab'
     exe = prefix / 'lib' / 'tps_lab' / 'tps_ping'
-    assert exe.is_file() and os.access(exe, os.X_OK)
+    for name in tps_lab_scripts():   # what `ros2 run tps_lab <name>` executes
+        assert os.access(prefix / 'lib' / 'tps_lab' / name, os.X_OK), name
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'tps_lab').is_file()
     assert (prefix / 'share' / 'tps_lab' / 'package.xml').is_file()
     installed_yaml = prefix / 'share' / 'tps_lab' / 'config' / 'ping.yaml'
