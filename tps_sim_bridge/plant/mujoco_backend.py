@@ -239,11 +239,18 @@ class MujocoSlungLoad(MujocoQuadrotor):
         self._tendon = self.model.tendon("cable").id
         self.max_tension = 0.0
 
-    def _after_substep(self) -> None:
-        self.max_tension = max(self.max_tension, self.cable_tension())
+    def _after_substep(self) -> None:  # constraint forces of the state at the step's start
+        self.max_tension = max(self.max_tension, self._limit_force())
 
     def cable_tension(self, thrust: float = 0.0) -> float:
-        """Tension (N) of the tendon's length-limit constraint now (0 when slack)."""
+        """Tension (N) of the tendon's length-limit constraint in the current state (0 when
+        slack). Runs mj_forward: after mj_step, MuJoCo's constraint forces belong to the
+        state at the start of that step. (``thrust`` is for interface parity with the model:
+        MuJoCo uses the actuator controls of the last step.)"""
+        mujoco.mj_forward(self.model, self.data)
+        return self._limit_force()
+
+    def _limit_force(self) -> float:
         d = self.data
         total = 0.0
         for i in range(d.nefc):

@@ -18,8 +18,11 @@ the step. Limits are applied by the caller, so the actuators are unlimited.
 The slung load is a small sphere (mass m, isotropic inertia of a solid sphere) joined to
 the vehicle's centre-of-mass site by a spatial tendon limited to length [0, L]: a cable
 that carries tension only at its length and goes slack below it. Its limit is stiff
-(solref time constant ``cable_timeconst``, critically damped, impedance near 1), so the
-stretch under load is of order g * timeconst^2 (microns). Contacts between the load and
+(solref time constant ``cable_timeconst`` = 2 ms, damping ratio 2, impedance 0.99..0.999),
+so the static stretch is about a micron. A snap from a slack cable overshoots by about one
+step of relative travel (4 mm at 4 m/s and 1 ms) and rebounds a little before settling
+taut within ~50 ms: the soft limit is not the model's perfectly inelastic re-tension (a
+damping ratio of 1 rebounds further; see test_plant_mujoco). Contacts between the load and
 the vehicle are excluded (the cable may swing through the frame; a point load in the
 thesis model does too).
 """
@@ -79,7 +82,7 @@ def model_xml(*, name: str, mass: float, inertia: np.ndarray, gravity: float, po
       <site name="load_attach" pos="0 0 0" size="0.005"/>
     </body>""")
         tendon = f"""  <tendon>
-    <spatial name="cable" limited="true" range="0 {L!r}" solreflimit="{cable_timeconst!r} 1" solimplimit="0.99 0.999 0.001" width="0.002">
+    <spatial name="cable" limited="true" range="0 {L!r}" solreflimit="{cable_timeconst!r} 2" solimplimit="0.99 0.999 0.001" width="0.002">
       <site site="{name}_com"/>
       <site site="load_attach"/>
     </spatial>
