@@ -9,7 +9,8 @@ stamped with the send time; mocap_ingest keeps that stamp, the controller copies
 the setpoint, so each setpoint maps back to the pose it was computed from. Latency per pose
 = receipt of its first setpoint - its send time (monotonic clock of this process). The
 controller is timer-driven at 200 Hz, so the figure includes the wait for the next tick
-(0..5 ms, uniform). Also printed: pose -> odometry (mocap_ingest alone). CPU: utime + stime
+(0..5 ms, depending on the phase between this sender and the timer); it is run a second
+time with trigger:=odometry (computed on each odometry). Also printed: pose -> odometry (mocap_ingest alone). CPU: utime + stime
 of each process from /proc/<pid>/stat over the measurement window, % of one core.
 
 Run: make bench, or .venv/bin/python bench/bench_pose_to_setpoint.py [seconds]
@@ -44,6 +45,11 @@ def start(cmd, env):
 
 
 def main(seconds: float = 20.0) -> None:
+    for trigger in ("timer", "odometry"):
+        measure(seconds, trigger)
+
+
+def measure(seconds: float, trigger: str) -> None:
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if env["ROS_AUTOMATIC_DISCOVERY_RANGE"] != "LOCALHOST":
@@ -63,7 +69,8 @@ def main(seconds: float = 20.0) -> None:
     ingest, ingest_log = start([BIN / "mocap_ingest", "--ros-args", "--params-file",
                                 REPO / "config/mocap_ingest.yaml"], env)
     ctrl, ctrl_log = start([BIN / "tps_controller", "--ros-args", "--params-file",
-                            REPO / "config/controller_quadrotor.yaml", "-r", "__ns:=/uav1"], env)
+                            REPO / "config/controller_quadrotor.yaml", "-r", "__ns:=/uav1",
+                            "-p", f"trigger:={trigger}"], env)
     rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("bench_pose_to_setpoint")
     ex = SingleThreadedExecutor()
@@ -158,7 +165,8 @@ def main(seconds: float = 20.0) -> None:
     lat_odom = np.array([odom_at[k] - t0 for k, t0 in sent.items() if k in odom_at]) * 1e3
     lat_ctrl = np.array([setpoint_at[k] - odom_at[k] for k in sent
                          if k in setpoint_at and k in odom_at]) * 1e3
-    print(f"pose -> setpoint over {seconds:.0f} s at {RATE_HZ:.0f} Hz: {len(sent)} poses sent, "
+    print(f"trigger={trigger}: pose -> setpoint over {seconds:.0f} s at {RATE_HZ:.0f} Hz: "
+          f"{len(sent)} poses sent, "
           f"{len(lat)} reached a setpoint, {len(lat_odom)} an odometry")
     for name, x in (("pose -> setpoint (mocap_ingest + tps_controller)", lat),
                     ("pose -> odometry (mocap_ingest alone)", lat_odom),

@@ -85,6 +85,7 @@ def test_missing_parameter_is_named(name):
 
 @pytest.mark.parametrize('changes, name, words', [
     (dict(output_level='attitude'), 'output_level', 'not one of'),
+    (dict(trigger='mocap'), 'trigger', "not one of ['timer', 'odometry']"),
     (dict(rate_hz=0.0), 'rate_hz', '0.0 < rate_hz'),
     (dict(rate_hz=-5.0), 'rate_hz', 'violates'),
     (dict(mass=-1.0), 'mass', 'violates'),

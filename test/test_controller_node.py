@@ -152,10 +152,23 @@ def test_setpoints_match_the_core(make, level):
     assert check_against_core(h, level, sent, t0) >= 30
 
 
-def _after(h, t_from):
-    """State rows computed at node clock > t_from (absolute sim time)."""
-    labels, rows = h.state_rows()
-    return rows[rows[:, labels.index('t')] + h.t0 > t_from + 1e-12]
+def test_odometry_trigger_computes_on_each_odometry(make):
+    h = make(params=['trigger:=odometry'])
+    sent = {}
+    t0 = started(h, sent)
+    fly(h, 2, 6, sent)
+    n = len(h.setpoints)
+    # the clock stands still (no timer tick can fire): every odometry still yields its setpoint
+    for j in range(1, 11):
+        t = h.now + 0.0015 * j  # within max_future_s = 0.02 of the clock
+        state = flight_state(5 + j)
+        sent[stamp_key(t)] = state
+        h.send_odom(t, *state)
+        h.spin(0.01)
+    assert h.spin_until(lambda: len(h.setpoints) >= n + 10)
+    stamps = {stamp_key(from_time(sp.header.stamp)) for sp in h.setpoints[n:]}
+    assert stamps == {stamp_key(h.now + 0.0015 * j) for j in range(1, 11)}
+    assert check_against_core(h, 'thrust_rates', sent, t0) >= 10
 
 
 def test_stale_odometry_requests_hold_and_stops_setpoints(make):

@@ -148,7 +148,8 @@ def make_node_class():
                 self.create_service(Trigger, f"controller/{srv}",
                                     lambda req, res, h=handler, s=srv: self._on_service(s, h, res))
             self.create_service(Trigger, "controller/reset_estimator", self._on_reset)
-            self.create_timer(1.0 / cfg.rate_hz, self._tick)
+            self._last_tick = -math.inf
+            self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
             self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
         def _now(self) -> float:
@@ -165,6 +166,9 @@ def make_node_class():
             except Rejected as err:
                 self.get_logger().warning(f"rejected odometry ({err.reason}): {err}",
                                           throttle_duration_sec=1.0)
+                return
+            if self.cfg.trigger == "odometry" and gate is self.gates["vehicle"]:
+                self._tick()
 
         def _on_lost(self, topic, msg):
             self.tracking_lost[topic] = bool(msg.data)
@@ -181,8 +185,13 @@ def make_node_class():
             return self.adapter.anchor(self._samples())
 
         # -- the control tick --------------------------------------------------------------
+        def _on_timer(self):
+            if self.cfg.trigger == "timer" or self._now() - self._last_tick >= 0.99 / self.cfg.rate_hz:
+                self._tick()
+
         def _tick(self):
             now = self._now()
+            self._last_tick = now
             traj = self.sup.trajectory
             self.sup.tick(now, self._verdict(now), self._anchor)
             if self.sup.trajectory is not traj and self.sup.trajectory is not None:

@@ -31,6 +31,7 @@ DOUBLE_ARRAY, STRING_ARRAY = "double_array", "string_array"
 DOUBLE_OR_ARRAY = "double_or_array"  # dynamically typed: a double or a double array
 
 OUTPUT_LEVELS = ("force", "thrust_rates", "torque")
+TRIGGERS = ("timer", "odometry")
 EXAMPLE_221_U_INF = BoundedDoubleIntegrator().u_inf  # 1.3798 m/s^2 (Example 2.2.1)
 
 
@@ -87,6 +88,9 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
        "(thrust + body rates) or torque (thrust + body torque)"),
     _p("rate_hz", DOUBLE, "control loop rate (Hz), timer-driven on the node clock", lo=0.0, hi=1000.0,
        lo_open=True),
+    _p("trigger", STRING, "'timer': evaluate on the rate_hz timer only; 'odometry': also on each "
+       "accepted vehicle odometry (lower latency), the timer then only runs when no odometry "
+       "came within 1/rate_hz (keeps the stale check and the hold request going)", "timer"),
     _p("odom_topic", STRING, "vehicle odometry (nav_msgs/Odometry, pose world ENU, twist in the "
        "body frame)", "odom"),
     _p("load_odom_topic", STRING, "load odometry, used by load systems only", "/load/odom"),
@@ -202,6 +206,7 @@ class ControllerConfig:
     system: str
     output_level: str
     rate_hz: float
+    trigger: str
     odom_topic: str
     load_odom_topic: str
     tracking_lost_topics: tuple[str, ...]
@@ -369,6 +374,8 @@ def load_config(raw: dict, system_specs=(), namespace: str = "/") -> ControllerC
     v.update(collect(TRAJECTORY_PARAMS, raw))
     if v["output_level"] not in OUTPUT_LEVELS:
         raise ConfigError("output_level", f"{v['output_level']!r} is not one of {list(OUTPUT_LEVELS)}")
+    if v["trigger"] not in TRIGGERS:
+        raise ConfigError("trigger", f"{v['trigger']!r} is not one of {list(TRIGGERS)}")
     inertia_matrix(v["inertia"])
     if v["thrust_max"] <= v["thrust_min"]:
         raise ConfigError("thrust_max", f"{v['thrust_max']} must exceed thrust_min = {v['thrust_min']}")
@@ -401,7 +408,7 @@ def load_config(raw: dict, system_specs=(), namespace: str = "/") -> ControllerC
                          v["jump_margin_rad"], v["world_frame"])
     limits = Limits(v["max_tilt_rad"], v["thrust_min"], v["thrust_max"], lo, hi)
     return ControllerConfig(
-        system=v["system"], output_level=v["output_level"], rate_hz=v["rate_hz"],
+        system=v["system"], output_level=v["output_level"], rate_hz=v["rate_hz"], trigger=v["trigger"],
         odom_topic=v["odom_topic"], load_odom_topic=v["load_odom_topic"],
         tracking_lost_topics=tuple(v["tracking_lost_topics"]),
         body_frame=v["body_frame"] or default_body_frame(namespace),
