@@ -232,10 +232,16 @@ def test_geofence_breach_requests_abort_and_latches(make):
     for j in range(10):  # back inside: still latched
         h.step(T0 + DT * (k + j), ((1.45, p[1], p[2]), q, vb, wb))
     assert h.last_request().startswith('ABORT') and len(h.setpoints) == n
+    h.step(T0 + DT * k + 1.0)  # a second of sim time: the diagnostics report the abort
+    assert h.spin_until(lambda: h.diag_values().get('mode') == 'ABORT')
+    assert h.diag_values()['_level'] == 2  # ERROR
+    res = h.call('hold')
+    assert (res.success, res.message) == (False, 'cannot hold: odometry stale 0.95 s on /uav1/odom')
+    h.step(T0 + DT * k + 1.005, ((1.45, p[1], p[2]), q, vb, wb))
     res = h.call('hold')
     assert res.success and 'holding (1.45' in res.message
     assert h.spin_until(lambda: h.last_request() == 'NONE')
-    h.step(T0 + DT * (k + 10), ((1.45, p[1], p[2]), q, vb, wb))
+    h.step(T0 + DT * k + 1.01, ((1.45, p[1], p[2]), q, vb, wb))
     assert h.spin_until(lambda: len(h.setpoints) > n)
 
 
@@ -344,6 +350,21 @@ def test_core_error_withholds_instead_of_publishing(make):
     assert h.spin_until(lambda: h.last_request().startswith('HOLD: controller error:'))
     assert 'outside the barrier domain' in h.last_request()
     assert h.setpoints == [] and h.states == []
+
+
+def test_parameters_cannot_change_after_start_up(make):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    h = make()
+    client = h.node.create_client(SetParameters, '/uav1/tps_controller/set_parameters')
+    assert h.spin_until(client.service_is_ready)
+    req = SetParameters.Request(parameters=[Parameter(name='k_theta', value=ParameterValue(
+        type=ParameterType.PARAMETER_DOUBLE, double_value=5.0))])
+    fut = client.call_async(req)
+    assert h.spin_until(fut.done)
+    result = fut.result().results[0]
+    assert not result.successful and 'read-only' in result.reason
+    assert h.controller.get_parameter('k_theta').value == 1.0
 
 
 @pytest.mark.parametrize('override, name', [

@@ -92,6 +92,15 @@ def test_plausible_motion_passes_the_jump_check_and_outage_reanchors():
     np.testing.assert_allclose(s.p, (2.0, 0.0, 1.0))
 
 
+def test_clock_jumping_back_withholds_then_reanchors():
+    g = gate()
+    s = offer(g, 50.0, 50.0, p=(1.0, 0.0, 1.0))
+    v = assess(2.0, {'/uav1/odom': s}, 0.1, {}, LIMITS, max_future=0.02)  # sim restarted at 0
+    assert v.action == HOLD and v.reason.startswith('odometry stamped 48.00 s ahead of the clock')
+    s2 = offer(g, 2.0, 2.0, p=(0.0, 0.0, 0.5))  # older stamp, far away: accepted as new anchor
+    assert g.latest is s2 and assess(2.0, {'/uav1/odom': s2}, 0.1, {}, LIMITS, 0.02).action == OK
+
+
 # -- verdicts and limits --------------------------------------------------------------------
 def test_verdicts():
     g = gate()

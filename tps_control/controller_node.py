@@ -91,8 +91,9 @@ def make_node_class():
         # -- parameters ----------------------------------------------------------------
         def _declare(self, spec):
             """Declare one ParamSpec; its value, or None when unset (no default)."""
+            # read_only: values are used at start-up only; a later set must fail, not be ignored
             desc = ParameterDescriptor(description=spec.description,
-                                       additional_constraints=spec.constraint)
+                                       additional_constraints=spec.constraint, read_only=True)
             if spec.kind == DOUBLE_OR_ARRAY:
                 desc.dynamic_typing = True
             elif spec.kind == DOUBLE and spec.lo is not None and spec.hi is not None:
@@ -120,8 +121,8 @@ def make_node_class():
             resolve = self.resolve_topic_name
             self.gates = {"vehicle": OdometryGate(cfg.checks, cfg.body_frame, resolve(cfg.odom_topic))}
             if "load" in Adapter.inputs:
-                load_frame = cfg.values.get("load_frame", "load/base_link")
-                self.gates["load"] = OdometryGate(cfg.checks, load_frame, resolve(cfg.load_odom_topic))
+                self.gates["load"] = OdometryGate(cfg.checks, cfg.values["load_frame"],
+                                                  resolve(cfg.load_odom_topic))
             for name, gate in self.gates.items():
                 self.create_subscription(Odometry, gate.topic, lambda m, g=gate: self._on_odom(g, m),
                                          sensor_qos)
@@ -179,7 +180,7 @@ def make_node_class():
         def _verdict(self, now):
             by_topic = {g.topic: g.latest for g in self.gates.values()}
             return safety.assess(now, by_topic, self.cfg.checks.timeout, self.tracking_lost,
-                                 self.cfg.limits)
+                                 self.cfg.limits, self.cfg.checks.max_future)
 
         def _anchor(self):
             return self.adapter.anchor(self._samples())

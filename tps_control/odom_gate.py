@@ -18,6 +18,10 @@ of the pose quaternion (x, y, z, w).
   accepted message (only checked while that one is younger than the timeout, so that
   after a genuine outage the first good message re-anchors the gate).
 
+If the node clock jumps back (a simulation restarts) the last accepted sample lies in the
+future; the gate then re-anchors on the next good message instead of refusing every newer
+one as out of order, and :func:`tps_control.safety.assess` withholds meanwhile.
+
 A rejected message changes nothing: the latest accepted sample stays, and ages; the
 controller's staleness check then withholds the output if no good message follows.
 """
@@ -112,6 +116,8 @@ class OdometryGate:
             raise Rejected("stale", f"{where}: stamp {stamp:.6f} s is {now - stamp:.3f} s old on "
                            f"arrival (odom_timeout_s = {c.timeout:g})")
         last = self.latest
+        if last is not None and last.stamp > now + c.max_future:
+            last = None  # the clock jumped back (simulation restarted): re-anchor on this one
         if last is not None and stamp_ns <= last.stamp_ns:
             raise Rejected("order", f"{where}: stamp {stamp:.6f} s is not newer than the last "
                            f"accepted {last.stamp:.6f} s")

@@ -55,9 +55,11 @@ def fence_violation(p: np.ndarray, limits: Limits) -> str:
     return ""
 
 
-def assess(now: float, samples: dict, timeout: float, tracking_lost: dict, limits: Limits) -> Verdict:
+def assess(now: float, samples: dict, timeout: float, tracking_lost: dict, limits: Limits,
+           max_future: float = 0.0) -> Verdict:
     """Verdict for ``samples`` (topic -> latest OdometrySample or None) and ``tracking_lost``
-    (topic -> True/False, or None before the first message: not counted as lost)."""
+    (topic -> True/False, or None before the first message: not counted as lost). A sample
+    stamped more than ``max_future`` ahead of ``now`` (the clock jumped back) is not fresh."""
     for topic, s in samples.items():
         if s is not None:
             where = fence_violation(s.p, limits)
@@ -69,6 +71,9 @@ def assess(now: float, samples: dict, timeout: float, tracking_lost: dict, limit
         age = now - s.stamp
         if age > timeout:
             return Verdict(HOLD, f"stale:{topic}", f"odometry stale {age:.2f} s on {topic}")
+        if age < -max_future:
+            return Verdict(HOLD, f"ahead:{topic}", f"odometry stamped {-age:.2f} s ahead of the "
+                           f"clock on {topic} (clock jumped back?)")
     for topic, lost in tracking_lost.items():
         if lost:
             return Verdict(HOLD, f"lost:{topic}", f"tracking lost ({topic})")
