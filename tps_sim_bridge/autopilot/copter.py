@@ -1,0 +1,747 @@
+"""ArduCopter's mode / arming / parameter / GUIDED state machine, as the bridge sees it.
+
+Pure logic: ``Copter.handle(msg, t)`` takes decoded pymavlink messages (any object with
+``get_type()`` and the message's fields) and the sim time; ``Copter.update(t, truth)``
+returns the ``Demand`` for the inner loops; outgoing messages collect in ``outbox`` as
+(MESSAGE_NAME, fields) pairs for ``telemetry``/``mavlink_link`` to encode. World ENU, body
+FLU inside; MAVLink's NED/FRD only through ``tps_sim_bridge.frames_ned``.
+
+Verified in ArduPilot master (read for this module) and emulated:
+
+* ArduCopter/mode.h: mode numbers STABILIZE 0, GUIDED 4, LAND 9, BRAKE 17; GUID_OPTIONS
+  bits (Option enum): 3 = SetAttitudeTarget_ThrustAsThrust, 4 = DoNotStabilizePositionXY,
+  5 = DoNotStabilizeVelocityXY.
+* ArduCopter/mode.cpp Copter::set_mode: modes that need a position (GUIDED, BRAKE) are
+  refused while armed without one ("requires position"); any mode may be set disarmed.
+* GCS_MAVLINK_Copter::handle_message_set_attitude_target: ignored outside GUIDED; the
+  throttle-ignore bit, a non-unit quaternion (unless the attitude is ignored) and
+  mixed body-rate ignore bits all make ModeGuided::init(true) (stop and hold, VelAccel
+  with zero velocity); thrust as thrust (GUID_OPTIONS bit 3) clamped to [-1, 1], else a
+  climb rate: 0.5 holds, above climbs up to WPNAV_SPEED_UP, below descends up to
+  WPNAV_SPEED_DN.
+* ModeGuided::set_angle / angle_control_run: after GUID_TIMEOUT (max(GUID_TIMEOUT, 0.1) s,
+  get_timeout_ms) without a target the attitude levels at the current yaw target, climb
+  rate 0, and thrust-as-thrust falls back to climb-rate control; positive thrust or climb
+  rate arms auto-take-off (auto_armed) and clears land_complete; landed without it, the
+  motors idle.
+* handle_message_set_position_target_local_ned: GUIDED only; frames LOCAL_NED,
+  LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED (others -> init(true)); the FORCE bit with
+  acceleration not ignored -> init(true); pos+vel, vel(+accel), accel only, pos only;
+  any other combination -> init(true). Velocity must be finite and below 1000 m/s.
+  ModeGuided::accel/velaccel/posvelaccel_control_run zero velocity and acceleration after
+  GUID_TIMEOUT. Acceleration excludes gravity (it is what the position controller adds
+  to the thrust vector).
+* GCS_MAVLINK_Copter::handle_MAV_CMD_NAV_TAKEOFF and Mode::do_user_takeoff: COMMAND_INT
+  needs frame GLOBAL_RELATIVE_ALT (else DENIED; COMMAND_LONG assumes it); FAILED unless
+  armed, landed, in a mode with user take-off (GUIDED) and above the current altitude.
+  MAV_CMD_NAV_LAND sets LAND (FAILED if refused).
+* COMPONENT_ARM_DISARM (ArduCopter's GCS handler; magic values from GCS_MAVLink/GCS.h):
+  arm runs the checks unless param2 = 2989; disarm only when landed unless param2 = 21196;
+  ACCEPTED / FAILED; param1 neither 0 nor 1 -> UNSUPPORTED.
+* ModeLand (mode_land.cpp): disarms when land_complete; GCS_MAVLINK::handle_odometry
+  accepts ODOMETRY only with frame_id LOCAL_FRD and child_frame_id BODY_FRD.
+* GCS_MAVLINK_Copter::base_mode/custom_mode, vehicle_system_status: see ``telemetry``.
+
+Emulated more simply than ArduPilot (stated, not verified as identical): the EKF (the
+estimate is the true state, with position and yaw replaced by the last external-nav
+sample -- moved on by the true motion since -- when EK3_SRC1_POSXY / EK3_SRC1_YAW = 6, so
+sign errors in the external nav show); external nav healthy for ``ext_nav_timeout_s``
+after a sample; the land detector (physics contact for LAND_DETECTOR_TRIGGER_SEC = 1 s
+with throttle at or below hover); LAND's descent (LAND_SPEED below LAND_ALT_LOW,
+WPNAV_SPEED_DN above); BRAKE (hold at a stronger deceleration); STABILIZE's pilot mapping
+(RC_CHANNELS_OVERRIDE channels 1-4, 1000..2000 us, lean up to ANGLE_MAX, yaw rate up to
+PILOT_Y_RATE; throttle through Mode::get_pilot_desired_throttle's expo curve, verified),
+overrides lapse after
+RC_OVERRIDE_TIME). Left out: failsafes, spool-up times, auto-disarm, hover learning,
+fences, missions and every mode not listed.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tps_control.geometry import heading, quat_to_rot, rot_z, wrap_angle
+from tps_sim_bridge import frames_ned as fn
+
+from .pos_control import PosControl, PosControlParams, attitude_from_accel
+
+STABILIZE, GUIDED, LAND, BRAKE = 0, 4, 9, 17
+MODE_NAMES = {STABILIZE: "STABILIZE", GUIDED: "GUIDED", LAND: "LAND", BRAKE: "BRAKE"}
+REQUIRES_POSITION = {GUIDED, BRAKE}
+ALLOWS_ARMING = {STABILIZE, GUIDED}  # ModeLand/ModeBrake::allows_arming return false
+
+# MAVLink constants (common.xml)
+MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED = 0, 2, 4, 3
+MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF, MAV_CMD_DO_SET_MODE = 21, 22, 176
+MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 400, 511, 512
+MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED = 3, 1, 7
+MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED, MAV_FRAME_BODY_FRD, MAV_FRAME_LOCAL_FRD = 8, 9, 12, 20
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAGIC_FORCE_ARM, MAGIC_FORCE_DISARM = 2989.0, 21196.0
+SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
+# SET_ATTITUDE_TARGET type_mask bits
+ATT_ROLL_RATE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_YAW_RATE_IGNORE = 1, 2, 4
+ATT_THROTTLE_IGNORE, ATT_ATTITUDE_IGNORE = 64, 128
+# SET_POSITION_TARGET_* type_mask bits
+POS_IGNORE, VEL_IGNORE, ACC_IGNORE = 0b111, 0b111000, 0b111000000
+FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = 512, 1024, 2048
+GUID_OPT_THRUST_AS_THRUST, GUID_OPT_NO_POS_XY, GUID_OPT_NO_VEL_XY = 8, 16, 32
+EXT_NAV = 6
+
+# name -> (default, MAV_PARAM_TYPE). Defaults are ArduCopter's.
+PARAM_SPECS = {
+    "GUID_OPTIONS": (0, 6),          # INT32
+    "GUID_TIMEOUT": (3.0, 9),        # REAL32, s
+    "ATC_ANGLE_BOOST": (1, 2),       # INT8
+    "MOT_THST_HOVER": (0.35, 9),
+    "MOT_THST_EXPO": (0.65, 9),
+    "EK3_SRC1_POSXY": (3, 2),
+    "EK3_SRC1_VELXY": (3, 2),
+    "EK3_SRC1_POSZ": (1, 2),
+    "EK3_SRC1_VELZ": (3, 2),
+    "EK3_SRC1_YAW": (1, 2),
+    "WPNAV_SPEED_UP": (250.0, 9),    # cm/s
+    "WPNAV_SPEED_DN": (150.0, 9),    # cm/s
+    "LAND_SPEED": (50.0, 4),         # cm/s, INT16
+    "LAND_ALT_LOW": (1000.0, 4),     # cm
+    "ANGLE_MAX": (3000.0, 4),        # cdeg
+    "PILOT_Y_RATE": (202.5, 9),      # deg/s
+    "RC_OVERRIDE_TIME": (3.0, 9),    # s
+}
+INT_TYPES = {1, 2, 3, 4, 5, 6}
+
+
+@dataclass
+class VehicleTruth:
+    """The simulated vehicle: p, v (ENU), R (FLU->ENU), omega (FLU), on_ground."""
+
+    p: np.ndarray
+    v: np.ndarray
+    R: np.ndarray
+    omega: np.ndarray
+    on_ground: bool
+
+
+@dataclass
+class Demand:
+    """What the inner loops get. kind: "off" (disarmed), "idle" (armed, motors at ground
+    idle: zero thrust and torque), "attitude" (R_d + feed-forward omega_d) or "rates"
+    (omega_d). throttle: normalised thrust 0..1 before angle boost; boost_cos_target: cos
+    of the target thrust angle for angle boost, None = no boost."""
+
+    kind: str
+    throttle: float = 0.0
+    R_d: np.ndarray | None = None
+    omega_d: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    boost_cos_target: float | None = None
+
+
+@dataclass(frozen=True)
+class CopterConfig:
+    sysid: int = 1
+    compid: int = 1
+    require_external_nav: bool = True
+    ext_nav_timeout_s: float = 0.3
+    land_detector_s: float = 1.0
+    brake_accel: float = 7.5           # BRAKE_MODE_DECEL_RATE 750 cm/s^2
+    takeoff_tolerance_m: float = 0.1
+    gravity: float = 9.81
+
+
+class Copter:
+    def __init__(self, config: CopterConfig | None = None, params: dict | None = None,
+                 pos_params: PosControlParams | None = None):
+        self.cfg = config if config is not None else CopterConfig()
+        self.params = {k: v for k, (v, _) in PARAM_SPECS.items()}
+        for k, v in (params or {}).items():
+            if k not in PARAM_SPECS:
+                raise ValueError(f"unknown autopilot parameter {k!r}; known: {sorted(PARAM_SPECS)}")
+            self.params[k] = v
+        self.pos = PosControl(pos_params)
+        self.outbox: list[tuple[str, dict]] = []
+        self.events: list[str] = []   # for the node's log: what was rejected and why
+        self.mode = STABILIZE
+        self.armed = False
+        self.auto_armed = False
+        self.land_complete = True
+        self._ground_since: float | None = None
+        self.submode = "velaccel"
+        self._last_target_t = -math.inf
+        self._ang = None            # (R_d or None, omega_d, thrust, climb, use_thrust)
+        self._yaw_target: float | None = None
+        self._yaw_rate = 0.0
+        self._takeoff_alt: float | None = None
+        self.takeoff_complete = False
+        self._ext: tuple | None = None   # (t, p_enu, yaw_enu or None, truth p, truth yaw)
+        self._rc = [1500, 1500, 1000, 1500]
+        self._rc_t = -math.inf
+        self._last_throttle = 0.0
+        self._need_init = False
+        self._timed_out_held = False
+        self._t = 0.0
+        self.estimate: VehicleTruth | None = None
+
+    # -- small helpers ----------------------------------------------------------------
+    def _text(self, severity: int, text: str) -> None:
+        self.outbox.append(("STATUSTEXT", {"severity": severity, "text": text[:50]}))
+        self.events.append(text)
+
+    def _ack(self, command: int, result: int) -> None:
+        self.outbox.append(("COMMAND_ACK", {"command": command, "result": result}))
+
+    def _targeted_elsewhere(self, msg) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return (ts not in (0, self.cfg.sysid)) or (tc not in (0, self.cfg.compid))
+
+    def timeout_s(self) -> float:
+        return max(float(self.params["GUID_TIMEOUT"]), 0.1)
+
+    def ext_nav_healthy(self, t: float) -> bool:
+        return self._ext is not None and t - self._ext[0] <= self.cfg.ext_nav_timeout_s
+
+    def position_ok(self, t: float) -> bool:
+        if not self.cfg.require_external_nav:
+            return True
+        return int(self.params["EK3_SRC1_POSXY"]) == EXT_NAV and self.ext_nav_healthy(t)
+
+    # -- messages ----------------------------------------------------------------------
+    def handle(self, msg, t: float) -> None:
+        self._t = t
+        kind = msg.get_type()
+        handler = getattr(self, "_on_" + kind.lower(), None)
+        if handler is None:
+            return
+        if kind not in ("HEARTBEAT", "VISION_POSITION_ESTIMATE", "ODOMETRY") and self._targeted_elsewhere(msg):
+            return
+        handler(msg, t)
+
+    def _on_heartbeat(self, msg, t):
+        pass
+
+    def _on_command_long(self, msg, t):
+        self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
+                                    msg.param5, msg.param6, msg.param7], MAV_FRAME_GLOBAL_RELATIVE_ALT, t)
+
+    def _on_command_int(self, msg, t):
+        self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
+                                    msg.x, msg.y, msg.z], msg.frame, t)
+
+    def _command(self, cmd: int, p: list, frame: int, t: float) -> None:
+        if cmd == MAV_CMD_COMPONENT_ARM_DISARM:
+            self._ack(cmd, self._arm_disarm(p[0], p[1], t))
+        elif cmd == MAV_CMD_NAV_TAKEOFF:
+            if frame != MAV_FRAME_GLOBAL_RELATIVE_ALT:
+                self._ack(cmd, MAV_RESULT_DENIED)
+            else:
+                self._ack(cmd, MAV_RESULT_ACCEPTED if self._takeoff(float(p[6]), t) else MAV_RESULT_FAILED)
+        elif cmd == MAV_CMD_NAV_LAND:
+            self._ack(cmd, MAV_RESULT_ACCEPTED if self.set_mode(LAND, t) else MAV_RESULT_FAILED)
+        elif cmd == MAV_CMD_DO_SET_MODE:
+            self._ack(cmd, self._set_mode_common(int(p[0]), int(p[1]), t))
+        elif cmd in (MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE):
+            self.outbox.append(("_STREAM", {"command": cmd, "params": list(p)}))
+        elif cmd == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._ack(cmd, MAV_RESULT_ACCEPTED)
+        else:
+            self._ack(cmd, MAV_RESULT_UNSUPPORTED)
+
+    def _on_set_mode(self, msg, t):
+        # GCS_MAVLINK::handle_set_mode acks with command = the SET_MODE message id (11)
+        self._ack(11, self._set_mode_common(int(msg.base_mode), int(msg.custom_mode), t))
+
+    def _set_mode_common(self, base_mode: int, custom_mode: int, t: float) -> int:
+        if not base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return MAV_RESULT_UNSUPPORTED
+        return MAV_RESULT_ACCEPTED if self.set_mode(custom_mode, t) else MAV_RESULT_FAILED
+
+    def _on_param_request_read(self, msg, t):
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+        name = name.rstrip("\x00")
+        names = list(PARAM_SPECS)
+        if name == "" and 0 <= msg.param_index < len(names):
+            name = names[msg.param_index]
+        if name in PARAM_SPECS:
+            self._param_value(name)
+
+    def _on_param_request_list(self, msg, t):
+        for name in PARAM_SPECS:
+            self._param_value(name)
+
+    def _param_value(self, name: str) -> None:
+        names = list(PARAM_SPECS)
+        self.outbox.append(("PARAM_VALUE", {
+            "param_id": name, "param_value": float(self.params[name]),
+            "param_type": PARAM_SPECS[name][1], "param_count": len(names),
+            "param_index": names.index(name)}))
+
+    def _on_param_set(self, msg, t):
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+        name = name.rstrip("\x00")
+        if name not in PARAM_SPECS:
+            self.events.append(f"PARAM_SET of unknown parameter {name!r} ignored")
+            return
+        value = float(msg.param_value)
+        if not math.isfinite(value):   # AP_Param ignores NaN/inf sets
+            self.events.append(f"PARAM_SET {name} = {value} ignored (not finite)")
+            return
+        if PARAM_SPECS[name][1] in INT_TYPES:
+            value = int(round(value))
+        self.params[name] = value
+        self._param_value(name)
+
+    def _on_vision_position_estimate(self, msg, t):
+        vals = (msg.x, msg.y, msg.z, msg.yaw)
+        if not all(math.isfinite(float(v)) for v in vals):
+            self.events.append("VISION_POSITION_ESTIMATE with NaN/inf ignored")
+            return
+        self._ext_sample(t, fn.ned_to_enu((msg.x, msg.y, msg.z)), math.pi / 2 - float(msg.yaw))
+
+    def _on_odometry(self, msg, t):
+        if msg.frame_id != MAV_FRAME_LOCAL_FRD or msg.child_frame_id != MAV_FRAME_BODY_FRD:
+            self.events.append(f"ODOMETRY frame {msg.frame_id}/{msg.child_frame_id} ignored "
+                               "(ArduPilot takes only LOCAL_FRD/BODY_FRD)")
+            return
+        q = [float(c) for c in msg.q]
+        vals = [msg.x, msg.y, msg.z] + q
+        if not all(math.isfinite(float(v)) for v in vals) or abs(sum(c * c for c in q) - 1.0) > 1e-3:
+            self.events.append("ODOMETRY with NaN/inf or non-unit quaternion ignored")
+            return
+        qn = np.array(q) / math.sqrt(sum(c * c for c in q))
+        R = fn.rot_ned_frd_to_enu_flu(quat_to_rot(fn.from_wxyz(qn)))
+        self._ext_sample(t, fn.ned_to_enu((msg.x, msg.y, msg.z)), heading(R))
+
+    def _ext_sample(self, t, p_enu, yaw_enu):
+        tr = self._truth
+        self._ext = (t, np.asarray(p_enu, float), yaw_enu,
+                     None if tr is None else tr.p.copy(), None if tr is None else heading(tr.R))
+
+    def _on_rc_channels_override(self, msg, t):
+        raw = [msg.chan1_raw, msg.chan2_raw, msg.chan3_raw, msg.chan4_raw]
+        for i, v in enumerate(raw):
+            if 800 <= v <= 2200:       # 0 and UINT16_MAX release the channel
+                self._rc[i] = int(v)
+        self._rc_t = t
+
+    def _on_set_attitude_target(self, msg, t):
+        if self.mode != GUIDED:
+            return
+        m = int(msg.type_mask)
+        if m & ATT_THROTTLE_IGNORE:
+            return self._guided_init(t, "SET_ATTITUDE_TARGET: thrust ignored")
+        if m & ATT_ATTITUDE_IGNORE:
+            R_d = None
+        else:
+            q = [float(c) for c in msg.q]
+            n2 = sum(c * c for c in q)
+            if not math.isfinite(n2) or abs(n2 - 1.0) > 1e-3:
+                return self._guided_init(t, f"SET_ATTITUDE_TARGET: quaternion not unit (|q|^2={n2:.4g})")
+            qn = np.array(q) / math.sqrt(n2)
+            R_d = fn.rot_ned_frd_to_enu_flu(quat_to_rot(fn.from_wxyz(qn)))
+        bits = [bool(m & b) for b in (ATT_ROLL_RATE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_YAW_RATE_IGNORE)]
+        if not any(bits):
+            rates = [float(msg.body_roll_rate), float(msg.body_pitch_rate), float(msg.body_yaw_rate)]
+            if not all(map(math.isfinite, rates)):
+                return self._guided_init(t, "SET_ATTITUDE_TARGET: body rates not finite")
+            omega = fn.frd_to_flu(rates)
+        elif all(bits):
+            omega = np.zeros(3)
+        else:
+            return self._guided_init(t, "SET_ATTITUDE_TARGET: body-rate ignore bits mixed")
+        thrust = float(msg.thrust)
+        if not math.isfinite(thrust):
+            return self._guided_init(t, "SET_ATTITUDE_TARGET: thrust not finite")
+        use_thrust = bool(int(self.params["GUID_OPTIONS"]) & GUID_OPT_THRUST_AS_THRUST)
+        if use_thrust:
+            value = min(max(thrust, -1.0), 1.0)
+        else:
+            th = min(max(thrust, 0.0), 1.0)
+            if th == 0.5:
+                value = 0.0
+            elif th > 0.5:
+                value = (th - 0.5) * 2.0 * self.params["WPNAV_SPEED_UP"] * 0.01
+            else:
+                value = (0.5 - th) * 2.0 * -self.params["WPNAV_SPEED_DN"] * 0.01
+        self._set_angle(R_d, omega, value, use_thrust, t)
+
+    def _set_angle(self, R_d, omega, value, use_thrust, t):
+        tr = self.estimate
+        if self.submode != "angle":
+            self.submode = "angle"
+            if not self.pos.active_z and tr is not None:
+                self.pos.init_z(tr.p, tr.v)
+        elif not use_thrust and self._ang is not None and self._ang[4] and tr is not None:
+            self.pos.init_z(tr.p, tr.v)
+        self._ang = (R_d, omega, value if use_thrust else 0.0, 0.0 if use_thrust else value, use_thrust)
+        self._last_target_t = t
+
+    def _on_set_position_target_local_ned(self, msg, t):
+        if self.mode != GUIDED:
+            return
+        frame = int(msg.coordinate_frame)
+        if frame not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED, MAV_FRAME_BODY_NED,
+                         MAV_FRAME_BODY_OFFSET_NED):
+            return self._guided_init(t, f"SET_POSITION_TARGET_LOCAL_NED: frame {frame} not supported")
+        m = int(msg.type_mask)
+        pos_ign, vel_ign, acc_ign = bool(m & POS_IGNORE), bool(m & VEL_IGNORE), bool(m & ACC_IGNORE)
+        if m & FORCE_SET and not acc_ign:
+            return self._guided_init(t, "SET_POSITION_TARGET_LOCAL_NED: force setpoints not supported")
+        est = self.estimate
+        yaw_now = heading(est.R) if est is not None else 0.0
+        body = frame in (MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED)
+
+        def to_enu(xyz):   # LOCAL_* frames: NED -> ENU; BODY_*: forward/right/down by yaw
+            if body:
+                return self._body_to_enu(xyz, yaw_now)
+            v = [float(c) for c in xyz]
+            return fn.ned_to_enu(v) if all(map(math.isfinite, v)) else None
+
+        p = v = a = None
+        if not pos_ign:
+            p = to_enu((msg.x, msg.y, msg.z))
+            if p is None:
+                return self._guided_init(t, "SET_POSITION_TARGET_LOCAL_NED: position not finite")
+            if frame != MAV_FRAME_LOCAL_NED and est is not None:
+                p = p + est.p
+        if not vel_ign:
+            v = to_enu((msg.vx, msg.vy, msg.vz))
+            if v is None or np.any(np.abs(v) > 1000.0):
+                return self._guided_init(t, "SET_POSITION_TARGET_LOCAL_NED: velocity not sane")
+        if not acc_ign:
+            a = to_enu((msg.afx, msg.afy, msg.afz))
+            if a is None:
+                return self._guided_init(t, "SET_POSITION_TARGET_LOCAL_NED: acceleration not finite")
+        yaw_target, yaw_rate = None, 0.0
+        if not m & YAW_IGNORE and math.isfinite(float(msg.yaw)):
+            yaw_target = (yaw_now - float(msg.yaw)) if body else math.pi / 2 - float(msg.yaw)
+        if not m & YAW_RATE_IGNORE and math.isfinite(float(msg.yaw_rate)):
+            yaw_rate = -float(msg.yaw_rate)
+        if not pos_ign and not vel_ign:
+            sub, pt, vt, at = "posvelaccel", p, v, (a if a is not None else np.zeros(3))
+        elif pos_ign and not vel_ign:
+            sub, pt, vt, at = "velaccel", None, v, (a if a is not None else np.zeros(3))
+        elif pos_ign and vel_ign and not acc_ign:
+            sub, pt, vt, at = "accel", None, None, a
+        elif not pos_ign and vel_ign and acc_ign:
+            sub, pt, vt, at = "pos", p, np.zeros(3), np.zeros(3)
+        else:
+            return self._guided_init(t, "SET_POSITION_TARGET_LOCAL_NED: type_mask combination not supported")
+        self._start_pva(sub)
+        if pt is not None:
+            self.pos.p_t = pt.copy()
+        if vt is not None:
+            self.pos.v_t = vt.copy()
+        self.pos.a_t = at.copy()
+        self._set_yaw(yaw_target, yaw_rate)
+        self._last_target_t = t
+
+    @staticmethod
+    def _body_to_enu(xyz, yaw_enu):
+        x, y, z = (float(c) for c in xyz)
+        if not all(map(math.isfinite, (x, y, z))):
+            return None
+        # forward x, right y, down z -> ENU: right = -left
+        return rot_z(yaw_enu) @ np.array((x, -y, -z))
+
+    def _set_yaw(self, yaw_target, yaw_rate):
+        if yaw_target is not None:
+            self._yaw_target, self._yaw_rate = yaw_target, yaw_rate
+        elif yaw_rate != 0.0:
+            self._yaw_rate = yaw_rate
+        else:
+            self._yaw_rate = 0.0
+
+    def _start_pva(self, sub: str) -> None:
+        """pva_control_start: targets start at the current position and velocity."""
+        est = self.estimate
+        if self.submode != sub:
+            self.submode = sub
+            if est is not None:
+                self.pos.hold(est.p, est.v)
+                self.pos.v_t = est.v.copy()
+        self._timed_out_held = False
+
+    def _guided_init(self, t: float, why: str | None = None) -> None:
+        """ModeGuided::init(true): VelAccel with zero velocity and acceleration (stop, hold)."""
+        if why:
+            self.events.append(why + " -> stop and hold")
+        self.submode = "velaccel"
+        est = self.estimate
+        if est is not None:
+            self.pos.hold(est.p, est.v)
+        else:
+            self._need_init = True
+        self.pos.v_t = np.zeros(3)
+        self.pos.a_t = np.zeros(3)
+        self._yaw_rate = 0.0
+        self._last_target_t = t
+
+    # -- modes, arming, take-off ---------------------------------------------------------
+    def set_mode(self, mode: int, t: float) -> bool:
+        if mode == self.mode:
+            return True
+        if mode not in MODE_NAMES:
+            self._text(SEV_WARNING, f"No such mode {mode}")
+            return False
+        if self.armed and mode in REQUIRES_POSITION and not self.position_ok(t):
+            self._text(SEV_WARNING, f"Mode change failed: {MODE_NAMES[mode]} requires position")
+            return False
+        self.mode = mode
+        est = self.estimate
+        if mode == GUIDED:
+            self._guided_init(t)
+            self._ang = None
+        elif mode in (LAND, BRAKE) and est is not None:
+            self.pos.hold(est.p, est.v)
+        self._yaw_target = heading(est.R) if est is not None else None
+        self._yaw_rate = 0.0
+        self._takeoff_alt = None
+        return True
+
+    def _arm_disarm(self, p1: float, p2: float, t: float) -> int:
+        if p1 == 1.0:
+            if self.armed:
+                return MAV_RESULT_ACCEPTED
+            if p2 != MAGIC_FORCE_ARM:
+                failure = self._arming_failure(t)
+                if failure:
+                    self._text(SEV_CRITICAL, "PreArm: " + failure)
+                    return MAV_RESULT_FAILED
+            self.armed = True
+            self.auto_armed = False
+            self.land_complete = True
+            self._yaw_target = heading(self.estimate.R) if self.estimate is not None else None
+            self.outbox.append(("_ARMED", {}))
+            return MAV_RESULT_ACCEPTED
+        if p1 == 0.0:
+            if not self.armed:
+                return MAV_RESULT_ACCEPTED
+            if self.land_complete or p2 == MAGIC_FORCE_DISARM:
+                self.disarm("MAVLink")
+                return MAV_RESULT_ACCEPTED
+            return MAV_RESULT_FAILED
+        return MAV_RESULT_UNSUPPORTED
+
+    def _arming_failure(self, t: float) -> str | None:
+        if self.mode not in ALLOWS_ARMING:
+            return f"Mode {MODE_NAMES[self.mode]} not armable"
+        if self.cfg.require_external_nav:
+            if int(self.params["EK3_SRC1_POSXY"]) != EXT_NAV:
+                return "EK3_SRC1_POSXY is not ExternalNav (6)"
+            if not self.ext_nav_healthy(t):
+                return "VisOdom: not healthy"
+        if self.mode in REQUIRES_POSITION and not self.position_ok(t):
+            return "Need Position Estimate"
+        return None
+
+    def disarm(self, why: str) -> None:
+        self.armed = False
+        self.auto_armed = False
+        self.takeoff_complete = False
+        self._text(SEV_INFO, f"Disarmed ({why})")
+
+    def _takeoff(self, alt_m: float, t: float) -> bool:
+        est = self.estimate
+        if not (self.armed and self.land_complete and self.mode == GUIDED and est is not None):
+            return False
+        if not math.isfinite(alt_m) or alt_m <= est.p[2]:
+            return False
+        self.submode = "takeoff"
+        self.pos.hold(est.p, est.v)
+        self._takeoff_alt = alt_m
+        self.takeoff_complete = False
+        self.auto_armed = True
+        self.land_complete = False
+        self._last_target_t = t
+        return True
+
+    # -- estimate ----------------------------------------------------------------------
+    _truth: VehicleTruth | None = None
+
+    def _estimate(self, truth: VehicleTruth) -> VehicleTruth:
+        """Truth, with position / yaw from the external nav when that is the source."""
+        p, R = truth.p, truth.R
+        if self._ext is not None and self.cfg.require_external_nav:
+            t_s, p_ext, yaw_ext, p_truth_s, yaw_truth_s = self._ext
+            if int(self.params["EK3_SRC1_POSXY"]) == EXT_NAV and p_truth_s is not None:
+                p = p_ext + (truth.p - p_truth_s)
+            if int(self.params["EK3_SRC1_YAW"]) == EXT_NAV and yaw_truth_s is not None:
+                R = rot_z(wrap_angle(yaw_ext - yaw_truth_s)) @ truth.R
+        return VehicleTruth(np.array(p, float), truth.v.copy(), np.array(R, float), truth.omega.copy(),
+                            truth.on_ground)
+
+    # -- the 400 Hz loop ---------------------------------------------------------------
+    def update(self, t: float, dt: float, truth: VehicleTruth) -> Demand:
+        self._t = t
+        self._truth = truth
+        est = self.estimate = self._estimate(truth)
+        if self._need_init:
+            self._need_init = False
+            self.pos.hold(est.p, est.v)
+        if self._yaw_target is None:
+            self._yaw_target = heading(est.R)
+        self._land_detector(t, est)
+        if not self.armed:
+            self.pos.hold(est.p, est.v)
+            self._yaw_target = heading(est.R)
+            return Demand("off")
+        if self.mode == GUIDED:
+            d = self._run_guided(t, dt, est)
+        elif self.mode == LAND:
+            d = self._run_land(t, dt, est)
+        elif self.mode == BRAKE:
+            d = self._run_brake(t, dt, est)
+        else:
+            d = self._run_stabilize(t, dt, est)
+        self._last_throttle = d.throttle
+        return d
+
+    def _land_detector(self, t: float, est: VehicleTruth) -> None:
+        if not est.on_ground:
+            self._ground_since = None
+            if self.armed and self.land_complete and self._last_throttle > 0.0:
+                self.land_complete = False
+            return
+        if self._ground_since is None:
+            self._ground_since = t
+        hover = float(self.params["MOT_THST_HOVER"])
+        if (not self.land_complete and t - self._ground_since >= self.cfg.land_detector_s
+                and self._last_throttle <= hover):
+            self.land_complete = True
+            self.takeoff_complete = False
+            self._text(SEV_INFO, "Land complete")
+
+    def _idle(self, est) -> Demand:
+        self.pos.hold(est.p, est.v)
+        self.pos.integral_z = 0.0
+        self._yaw_target = heading(est.R)
+        return Demand("idle")
+
+    def _pos_demand(self, dt, est, stab_pos_xy=True, stab_vel_xy=True) -> Demand:
+        a = self.pos.update(dt, est.p, est.v, stab_pos_xy, stab_vel_xy)
+        self._yaw_target = wrap_angle(self._yaw_target + self._yaw_rate * dt)
+        R_d, tilt = attitude_from_accel(a, self._yaw_target, self.pos.params.angle_max, self.cfg.gravity)
+        hover = float(self.params["MOT_THST_HOVER"])
+        throttle = hover * (self.cfg.gravity + a[2]) / self.cfg.gravity
+        return Demand("attitude", throttle=min(max(throttle, 0.0), 1.0), R_d=R_d,
+                      omega_d=np.array((0.0, 0.0, self._yaw_rate)),
+                      boost_cos_target=math.cos(tilt) if self.params["ATC_ANGLE_BOOST"] else None)
+
+    def _run_guided(self, t, dt, est) -> Demand:
+        timed_out = t - self._last_target_t > self.timeout_s()
+        if self.submode == "angle":
+            return self._angle_run(t, dt, est, timed_out)
+        if self.submode == "takeoff":
+            if not self.auto_armed:
+                return self._idle(est)
+            prm = self.pos.params
+            self.pos.v_t = np.zeros(3)
+            self.pos.a_t = np.zeros(3)
+            dz = self._takeoff_alt - self.pos.p_t[2]
+            self.pos.p_t[2] += min(dz, prm.speed_up * dt) if dz > 0 else 0.0
+            if not self.takeoff_complete and abs(self._takeoff_alt - est.p[2]) < self.cfg.takeoff_tolerance_m:
+                self.takeoff_complete = True
+            return self._pos_demand(dt, est)
+        if not self.auto_armed or self.land_complete:
+            return self._idle(est)
+        opts = int(self.params["GUID_OPTIONS"])
+        if self.submode in ("accel", "velaccel", "posvelaccel") and timed_out:
+            if not self._timed_out_held:   # zero velocity and acceleration: stop here
+                self._timed_out_held = True
+                self.pos.hold(est.p, est.v)
+            self._yaw_rate = 0.0
+        if self.submode == "pos" and timed_out:
+            self._yaw_rate = 0.0
+        return self._pos_demand(dt, est, not opts & GUID_OPT_NO_POS_XY, not opts & GUID_OPT_NO_VEL_XY)
+
+    def _angle_run(self, t, dt, est, timed_out) -> Demand:
+        R_d, omega, thrust, climb, use_thrust = self._ang
+        prm = self.pos.params
+        if not use_thrust:
+            climb = min(max(climb, -prm.speed_down), prm.speed_up)
+        if timed_out:
+            R_d = rot_z(self._yaw_target)
+            omega = np.zeros(3)
+            climb = 0.0
+            if use_thrust:
+                self.pos.init_z(est.p, est.v)
+                use_thrust = False
+            self._ang = (R_d, omega, 0.0, 0.0, False)
+        positive = (thrust if use_thrust else climb) > 0.0
+        if self.armed and positive:
+            self.auto_armed = True
+        if not self.auto_armed or (self.land_complete and not positive):
+            self.pos.init_z(est.p, est.v)
+            return self._idle(est)
+        if self.land_complete and positive:
+            self.land_complete = False
+            self.pos.init_z(est.p, est.v)
+        if R_d is not None:
+            self._yaw_target = heading(R_d)
+        boost = self.params["ATC_ANGLE_BOOST"]
+        if use_thrust:
+            throttle = max(thrust, 0.0)
+            cos_target = float(R_d[2, 2]) if R_d is not None else float(est.R[2, 2])
+        else:
+            self.pos.set_climb_rate(climb)
+            a = self.pos.update(dt, est.p, est.v)
+            hover = float(self.params["MOT_THST_HOVER"])
+            throttle = min(max(hover * (self.cfg.gravity + a[2]) / self.cfg.gravity, 0.0), 1.0)
+            cos_target = float(R_d[2, 2]) if R_d is not None else float(est.R[2, 2])
+        kind = "rates" if R_d is None else "attitude"
+        return Demand(kind, throttle=throttle, R_d=R_d, omega_d=np.array(omega, float),
+                      boost_cos_target=cos_target if boost else None)
+
+    def _run_land(self, t, dt, est) -> Demand:
+        if self.land_complete:
+            self.disarm("landed")
+            return Demand("off")
+        if not self.auto_armed and self.land_complete:
+            return self._idle(est)
+        alt = est.p[2]
+        speed = float(self.params["LAND_SPEED"]) * 0.01
+        if alt > float(self.params["LAND_ALT_LOW"]) * 0.01:
+            speed = max(speed, float(self.params["WPNAV_SPEED_DN"]) * 0.01)
+        self.pos.v_t[:2] = 0.0
+        self.pos.a_t = np.zeros(3)
+        self.pos.v_t[2] = -speed
+        self._yaw_rate = 0.0
+        stab = self.position_ok(t)
+        return self._pos_demand(dt, est, stab, stab)
+
+    def _run_brake(self, t, dt, est) -> Demand:
+        if self.land_complete:
+            return self._idle(est)
+        self.pos.v_t = np.zeros(3)
+        self.pos.a_t = np.zeros(3)
+        self._yaw_rate = 0.0
+        saved = self.pos.params
+        self.pos.params = PosControlParams(**{**saved.__dict__, "accel_xy": self.cfg.brake_accel})
+        try:
+            return self._pos_demand(dt, est)
+        finally:
+            self.pos.params = saved
+
+    def _run_stabilize(self, t, dt, est) -> Demand:
+        rc = self._rc if t - self._rc_t <= float(self.params["RC_OVERRIDE_TIME"]) else [1500, 1500, 1000, 1500]
+        norm = [min(max((c - 1500) / 500.0, -1.0), 1.0) for c in rc]
+        thr_in = min(max((rc[2] - 1000) / 1000.0, 0.0), 1.0)
+        if thr_in <= 0.0 and self.land_complete:
+            return self._idle(est)
+        angle_max = float(self.params["ANGLE_MAX"]) * 0.01 * math.pi / 180.0
+        roll_ned, pitch_ned = norm[0] * angle_max, norm[1] * angle_max
+        yaw_rate_ned = norm[3] * math.radians(float(self.params["PILOT_Y_RATE"]))
+        self._yaw_target = wrap_angle(self._yaw_target - yaw_rate_ned * dt)
+        yaw_ned = math.pi / 2 - self._yaw_target
+        R_d = fn.rot_ned_frd_to_enu_flu(fn.rot_from_euler_zyx(roll_ned, pitch_ned, yaw_ned))
+        # Mode::get_pilot_desired_throttle: mid stick = hover, expo curve through it
+        # (mid stick 500 of 0..1000: the normalised input equals thr_in)
+        mid = float(self.params["MOT_THST_HOVER"])
+        expo = min(max(-(mid - 0.5) / 0.375, -0.5), 1.0)
+        throttle = thr_in * (1.0 - expo) + expo * thr_in ** 3
+        return Demand("attitude", throttle=min(max(throttle, 0.0), 1.0), R_d=R_d,
+                      omega_d=np.array((0.0, 0.0, -yaw_rate_ned)),
+                      boost_cos_target=float(R_d[2, 2]) if self.params["ATC_ANGLE_BOOST"] else None)

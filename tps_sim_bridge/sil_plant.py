@@ -1,0 +1,145 @@
+"""One SIL vehicle without ROS: physics backend + emulated autopilot + simulated mocap.
+
+``SilPlant.step()`` advances one fixed physics step (ZOH inputs). Every
+physics_rate/autopilot_rate steps -- fixed sim-time instants, so the loop is deterministic
+given the MAVLink input it is fed -- it reads the MAVLink link, runs the Copter state
+machine and the inner loops, and sends acks and telemetry. Mocap frames are captured at
+their rate from the backend's body poses. The node (``sil_plant_node``) only publishes
+what this returns and paces it against the wall clock. World ENU, body FLU, SI.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tps_sim_bridge.autopilot.copter import (MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SET_MESSAGE_INTERVAL,
+                                             MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, Copter, VehicleTruth)
+from tps_sim_bridge.autopilot.inner_loops import AttitudeRateController, ThrustMap, angle_boost
+from tps_sim_bridge.autopilot.telemetry import MSG_IDS, Telemetry
+from tps_sim_bridge.simulated_mocap import SimulatedMocap
+
+
+@dataclass(frozen=True)
+class BatteryModel:
+    """Constant voltage; current proportional to thrust (hover_current_a at m g)."""
+
+    voltage_v: float = 16.0
+    capacity_mah: float = 5000.0
+    hover_current_a: float = 15.0
+
+
+@dataclass
+class TruthSample:
+    """Ground truth of one body at a mocap capture instant (world ENU / body FLU)."""
+
+    t: float
+    body: str
+    p: np.ndarray
+    R: np.ndarray
+    v: np.ndarray | None
+    omega: np.ndarray | None
+
+
+class SilPlant:
+    def __init__(self, backend, copter: Copter, inner: AttitudeRateController, thrust_map: ThrustMap,
+                 mocap: SimulatedMocap, telemetry: Telemetry | None = None, link=None,
+                 physics_rate_hz: int = 1200, autopilot_rate_hz: int = 400, weight_n: float = 14.15,
+                 battery: BatteryModel | None = None):
+        if physics_rate_hz % autopilot_rate_hz:
+            raise ValueError(f"autopilot_rate_hz {autopilot_rate_hz} must divide physics_rate_hz {physics_rate_hz}")
+        self.backend, self.copter, self.inner, self.thrust_map = backend, copter, inner, thrust_map
+        self.mocap, self.telemetry, self.link = mocap, telemetry or Telemetry(), link
+        self.dt = 1.0 / physics_rate_hz
+        self.every = physics_rate_hz // autopilot_rate_hz
+        self.dt_ap = self.every * self.dt
+        self.weight_n = weight_n
+        self.battery = battery or BatteryModel()
+        self.consumed_mah = 0.0
+        self.n = 0
+        self.t0 = backend.t
+        self.thrust = 0.0
+        self.torque = np.zeros(3)
+        self.demand = None
+
+    @property
+    def t(self) -> float:
+        return self.t0 + self.n * self.dt   # exact multiples: no drift from summing dt
+
+    def truth(self) -> VehicleTruth:
+        s = self.backend.vehicle()
+        return VehicleTruth(s.p, s.v, s.R, s.omega, bool(self.backend.on_ground))
+
+    def battery_state(self) -> tuple[float, float, float, float]:
+        b = self.battery
+        current = b.hover_current_a * self.thrust / self.weight_n
+        remaining = max(0.0, 100.0 * (1.0 - self.consumed_mah / b.capacity_mah))
+        return b.voltage_v, current, self.consumed_mah, remaining
+
+    def _autopilot_tick(self, t: float) -> None:
+        cop = self.copter
+        if self.link is not None:
+            for msg in self.link.poll():
+                if msg.get_type() == "REQUEST_DATA_STREAM":
+                    if msg.target_system in (0, cop.cfg.sysid):
+                        self.telemetry.request_data_stream(msg.req_stream_id, msg.req_message_rate,
+                                                           bool(msg.start_stop))
+                    continue
+                cop.handle(msg, t)
+        d = self.demand = cop.update(t, self.dt_ap, self.truth())
+        est = cop.estimate
+        if d.kind in ("off", "idle"):
+            self.inner.reset()
+            self.thrust, self.torque = 0.0, np.zeros(3)
+        else:
+            throttle = d.throttle
+            if d.boost_cos_target is not None:
+                throttle = angle_boost(throttle, float(est.R[2, 2]), d.boost_cos_target)
+            throttle = min(max(throttle, 0.0), 1.0)
+            self.thrust = self.thrust_map.force(throttle, float(cop.params["MOT_THST_EXPO"]))
+            self.torque = self.inner.update(self.dt_ap, est.R, est.omega, R_d=d.R_d, omega_d=d.omega_d,
+                                            integrate=not est.on_ground)
+        self._send_outbox(t)
+        for name in self.telemetry.due(t):
+            self._send(*Telemetry.build(name, t, cop, self.battery_state()))
+
+    def _send_outbox(self, t: float) -> None:
+        box, self.copter.outbox = self.copter.outbox, []
+        for name, fields in box:
+            if name == "_STREAM":
+                cmd, p = fields["command"], fields["params"]
+                if cmd == MAV_CMD_SET_MESSAGE_INTERVAL:
+                    ok = self.telemetry.set_message_interval(int(p[0]), float(p[1]))
+                    self._send("COMMAND_ACK", {"command": cmd, "result": MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED})
+                elif cmd == MAV_CMD_REQUEST_MESSAGE:
+                    names = [n for n, i in MSG_IDS.items() if i == int(p[0])]
+                    self._send("COMMAND_ACK", {"command": cmd, "result": MAV_RESULT_ACCEPTED if names else MAV_RESULT_DENIED})
+                    if names:
+                        self._send(*Telemetry.build(names[0], t, self.copter, self.battery_state()))
+                continue
+            if not name.startswith("_"):
+                self._send(name, fields)
+
+    def _send(self, name: str, fields: dict) -> None:
+        if self.link is not None:
+            self.link.send(name, fields)
+
+    def step(self) -> tuple[list, list[TruthSample]]:
+        """One physics step; returns (mocap samples now due, ground-truth samples captured)."""
+        if self.n % self.every == 0:
+            self._autopilot_tick(self.t)
+        self.backend.step(self.dt, self.thrust, self.torque)
+        self.consumed_mah += self.battery_state()[1] * self.dt / 3.6
+        self.n += 1
+        t = self.t
+        truths = []
+        if t >= self.mocap.next_capture_time() - 0.5 * self.dt:
+            poses = self.backend.body_poses()
+            self.mocap.capture(t, poses)
+            veh = self.backend.vehicle()
+            for body, (p, R) in poses.items():
+                is_vehicle = bool(np.allclose(p, veh.p)) and body == getattr(self.backend, "vehicle_name", body)
+                truths.append(TruthSample(t, body, p, R, veh.v if is_vehicle else None,
+                                          veh.omega if is_vehicle else None))
+        return self.mocap.due(t), truths

@@ -1,0 +1,372 @@
+"""``sil_plant``: the SIL stand-in for vehicle + autopilot + mocap system.
+
+A physics backend (``backend``/``system`` from tps_sim_bridge.plant.backends), the emulated
+ArduCopter (MAVLink on TCP ``mavlink.tcp_host:mavlink.tcp_port``, optional UDP out) and
+simulated mocap, stepped at ``physics_rate_hz`` by ``tps_sim_bridge.sil_plant.SilPlant``.
+Publishes (names relative to the node namespace unless absolute):
+
+* ``/clock`` rosgraph_msgs/Clock every 1/``clock_rate_hz`` of sim time (reliable, keep last 1);
+* ``mocap.topic_format`` (default ``/mocap/{body}/pose``) geometry_msgs/PoseStamped per body,
+  frame ``world_frame_id``, stamp = capture time (sim), published at capture + latency
+  (best effort, keep last 10);
+* ``ground_truth_topic_format`` (default ``/{body}/ground_truth``) nav_msgs/Odometry at each
+  capture instant, exact pose; twist (vehicle only; zero for other bodies) in the child
+  frame ``{body}/base_link`` (FLU), as Odometry defines it (best effort, keep last 10).
+
+Sim time starts at ``initial_time_s``; ``real_time_factor`` paces it against the wall
+clock (1 = real time, 2 = twice as fast, 0 = as fast as it can). The stamps are the plant's
+own sim time (it is the /clock source), so use_sim_time does not change them.
+Exit codes: 0 after SIGINT/SIGTERM, 2 invalid parameter, 3 MAVLink port unavailable.
+"""
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+from typing import List, Optional
+
+import numpy as np
+
+from tps_control.geometry import rot_to_quat, rot_z
+from tps_sim_bridge.autopilot.copter import PARAM_SPECS, Copter, CopterConfig
+from tps_sim_bridge.autopilot.inner_loops import ATTITUDE_MODELS, AttitudeRateController, InnerLoopParams, ThrustMap
+from tps_sim_bridge.autopilot.pos_control import PosControlParams
+from tps_sim_bridge.autopilot.telemetry import DEFAULT_RATES_HZ, Telemetry
+from tps_sim_bridge.simulated_mocap import MocapConfig, SimulatedMocap, parse_occlusion
+
+NODE_NAME = 'sil_plant'
+EXIT_OK, EXIT_BAD_PARAMETER, EXIT_PORT = 0, 2, 3
+
+
+class BadParameter(Exception):
+    def __init__(self, name: str, reason: str):
+        super().__init__(f"invalid parameter '{name}': {reason}")
+        self.name = name
+
+
+# name, default, description, (low, high)
+_DOUBLES = [
+    ('real_time_factor', 1.0, 'sim seconds per wall second (0 = as fast as possible)', (0.0, 1000.0)),
+    ('clock_rate_hz', 500.0, '/clock publication rate in sim time (Hz)', (1.0, 20000.0)),
+    ('initial_time_s', 1.0, 'sim time at start (s); > 0 so no stamp is the "unset" zero', (0.0, 1e9)),
+    ('vehicle.mass', 1.442, 'vehicle mass (kg)', (0.01, 1000.0)),
+    ('vehicle.thrust_max', 28.29, 'collective thrust at full throttle (N)', (0.01, 1e5)),
+    ('vehicle.thrust_expo', 0.65, "the motors' true thrust-curve expo (ArduPilot model)", (-1.0, 1.0)),
+    ('vehicle.initial_yaw', 0.0, 'initial heading (rad, ENU)', (-math.pi, math.pi)),
+    ('inner.rate_imax', 20.0, 'rate integrator limit (rad/s^2)', (0.0, 1e4)),
+    ('inner.k_theta_bar', 5.0, 'first-order attitude model gain of (2.5.26) (1/s)', (0.0, 1e3)),
+    ('mavlink.ext_nav_timeout_s', 0.3, 'external nav counts as healthy this long after a sample (s)', (0.0, 10.0)),
+    ('mocap.rate_hz', 200.0, 'capture rate (Hz)', (100.0, 500.0)),
+    ('mocap.latency_s', 0.005, 'mean capture-to-publication latency (s)', (0.0, 1.0)),
+    ('mocap.jitter_s', 0.0005, 'std of the latency (s)', (0.0, 1.0)),
+    ('mocap.position_noise_m', 0.0005, 'position noise std per axis (m)', (0.0, 1.0)),
+    ('mocap.attitude_noise_rad', 0.002, 'attitude noise std per body axis (rad)', (0.0, 1.0)),
+    ('mocap.dropout_prob', 0.0, 'probability a body is missing from a frame', (0.0, 1.0)),
+    ('battery.voltage_v', 16.0, 'battery voltage reported (V)', (0.0, 100.0)),
+    ('battery.capacity_mah', 5000.0, 'battery capacity (mAh)', (0.0, 1e6)),
+    ('battery.hover_current_a', 15.0, 'current at hover thrust (A)', (0.0, 1e4)),
+]
+_ZERO_OK = {'real_time_factor', 'initial_time_s', 'vehicle.thrust_expo', 'vehicle.initial_yaw',
+            'mocap.latency_s', 'mocap.jitter_s', 'mocap.position_noise_m', 'mocap.attitude_noise_rad',
+            'mocap.dropout_prob', 'battery.hover_current_a'}
+_INTS = [
+    ('physics_rate_hz', 1200, 'fixed physics step rate (Hz)', (1000, 20000)),
+    ('autopilot_rate_hz', 400, 'autopilot loop rate; must divide physics_rate_hz (Hz)', (50, 4000)),
+    ('seed', 0, 'random seed (mocap noise, dropouts, jitter)', (0, 2 ** 31 - 1)),
+    ('mavlink.tcp_port', 5760, 'MAVLink TCP server port (0 = any free port, printed)', (0, 65535)),
+    ('mavlink.sysid', 1, 'MAVLink system id', (1, 255)),
+    ('mavlink.compid', 1, 'MAVLink component id', (1, 255)),
+]
+_STRINGS = [
+    ('backend', 'model', "physics engine: 'model' (thesis models) or another registered backend"),
+    ('system', 'quadrotor', "vehicle system of the backend, e.g. 'quadrotor'"),
+    ('vehicle_name', 'uav1', 'name of the vehicle body (mocap/ground-truth topics)'),
+    ('world_frame_id', 'world', 'frame of poses and odometry (world ENU)'),
+    ('mocap.topic_format', '/mocap/{body}/pose', 'PoseStamped topic per body; {body} = name'),
+    ('ground_truth_topic_format', '/{body}/ground_truth', 'Odometry topic per body'),
+    ('mavlink.tcp_host', '127.0.0.1', 'address the MAVLink TCP server binds'),
+    ('mavlink.udp_out', '', "optional 'host:port' ground-station UDP link ('' = none)"),
+    ('inner.attitude_model', 'pid', "attitude loop: 'pid' or 'first_order' ((2.5.26))"),
+]
+_BOOLS = [('mavlink.require_external_nav', True,
+           'arming/position need EK3_SRC1_POSXY=6 and fresh VISION_POSITION_ESTIMATE/ODOMETRY')]
+_ARRAYS = [
+    ('vehicle.inertia', [0.0347563, 0.0458929, 0.0977], 'principal inertia (kg m^2)'),
+    ('vehicle.torque_max', [2.0, 2.0, 0.5], 'body torque limits (N m)'),
+    ('vehicle.initial_position', [0.0, 0.0, 0.0], 'initial position (m, ENU)'),
+    ('inner.ang_p', [4.5, 4.5, 4.5], 'attitude P gains (rad/s per rad), like ATC_ANG_*_P'),
+    ('inner.rate_p', [25.0, 25.0, 10.0], 'rate loop P (1/s)'),
+    ('inner.rate_i', [10.0, 10.0, 2.0], 'rate loop I (1/s^2)'),
+    ('inner.rate_d', [0.0, 0.0, 0.0], 'rate loop D (-)'),
+    ('inner.rate_max', [6.0, 6.0, 3.0], 'body-rate limits (rad/s)'),
+]
+
+
+def _ros():
+    import rclpy
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+    from rclpy.node import Node
+    return rclpy, Node, FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+
+def make_node_class():
+    rclpy, Node, FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType = _ros()
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.exceptions import ParameterException
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    sensor_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10)
+    clock_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1)
+
+    class SilPlantNode(Node):
+        def __init__(self, **kwargs):
+            super().__init__(NODE_NAME, **kwargs)
+            self.p = self._declare_all()
+            self.plant = self._build_plant()
+            self.clock_pub = self.create_publisher(Clock, '/clock', clock_qos)
+            self.mocap_pubs, self.truth_pubs = {}, {}
+            for body in self.plant.mocap.bodies:
+                self.mocap_pubs[body] = self.create_publisher(
+                    PoseStamped, self.p['mocap.topic_format'].format(body=body), sensor_qos)
+                self.truth_pubs[body] = self.create_publisher(
+                    Odometry, self.p['ground_truth_topic_format'].format(body=body), sensor_qos)
+            self._PoseStamped, self._Odometry, self._Clock = PoseStamped, Odometry, Clock
+            self._next_clock = self.plant.t
+            self._events_seen = 0
+
+        # -- parameters -------------------------------------------------------------
+        def _declare(self, name, default, ptype, description, rng=None):
+            d = ParameterDescriptor(name=name, type=ptype, description=description, read_only=True)
+            if rng is not None and ptype == ParameterType.PARAMETER_DOUBLE:
+                d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]), step=0.0)]
+            elif rng is not None and ptype == ParameterType.PARAMETER_INTEGER:
+                d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
+            try:
+                return self.declare_parameter(name, default, d).value
+            except ParameterException as e:
+                raise BadParameter(name, str(e)) from None
+
+        def _declare_all(self) -> dict:
+            T = ParameterType
+            p = {}
+            for name, default, desc, rng in _DOUBLES:
+                p[name] = v = self._declare(name, default, T.PARAMETER_DOUBLE, desc, rng)
+                if not math.isfinite(v) or (v <= 0.0 and name not in _ZERO_OK):
+                    raise BadParameter(name, f'{v} must be finite and > 0')
+            for name, default, desc, rng in _INTS:
+                p[name] = self._declare(name, default, T.PARAMETER_INTEGER, desc, rng)
+            for name, default, desc in _STRINGS:
+                p[name] = self._declare(name, default, T.PARAMETER_STRING, desc)
+            for name, default, desc in _BOOLS:
+                p[name] = self._declare(name, default, T.PARAMETER_BOOL, desc)
+            for name, default, desc in _ARRAYS:
+                p[name] = v = self._declare(name, default, T.PARAMETER_DOUBLE_ARRAY, desc)
+                if len(v) != 3 or not all(math.isfinite(x) for x in v):
+                    raise BadParameter(name, f'needs 3 finite numbers, got {list(v)}')
+            p['mocap.occlusions'] = self._declare(
+                'mocap.occlusions', [''], T.PARAMETER_STRING_ARRAY,
+                "occlusion windows 'body t_start t_end' (sim s; body '*' = all)")
+            for k, (default, mtype) in PARAM_SPECS.items():
+                name = f'ardupilot.{k}'
+                p[name] = v = self._declare(name, float(default), T.PARAMETER_DOUBLE,
+                                            f'initial value of the ArduPilot parameter {k}')
+                if not math.isfinite(v):
+                    raise BadParameter(name, f'{v} is not finite')
+            for k, default in DEFAULT_RATES_HZ.items():
+                name = f'telemetry.{k}_hz'
+                p[name] = self._declare(name, default, T.PARAMETER_DOUBLE,
+                                        f'initial rate of {k} (Hz; 0 = off until requested)', (0.0, 500.0))
+            if p['physics_rate_hz'] % p['autopilot_rate_hz']:
+                raise BadParameter('autopilot_rate_hz', f"{p['autopilot_rate_hz']} does not divide "
+                                   f"physics_rate_hz {p['physics_rate_hz']}")
+            if p['inner.attitude_model'] not in ATTITUDE_MODELS:
+                raise BadParameter('inner.attitude_model', f"{p['inner.attitude_model']!r} not in {ATTITUDE_MODELS}")
+            for name in ('mocap.topic_format', 'ground_truth_topic_format'):
+                if '{body}' not in p[name]:
+                    raise BadParameter(name, "must contain '{body}'")
+            if not p['vehicle_name'] or '/' in p['vehicle_name']:
+                raise BadParameter('vehicle_name', f"{p['vehicle_name']!r} must be a non-empty name")
+            try:
+                p['mocap.occlusions'] = tuple(parse_occlusion(s) for s in p['mocap.occlusions'] if s.strip())
+            except ValueError as e:
+                raise BadParameter('mocap.occlusions', str(e)) from None
+            hover = p['vehicle.mass'] * 9.81 / p['vehicle.thrust_max']
+            if hover >= 1.0:
+                raise BadParameter('vehicle.thrust_max', f"{p['vehicle.thrust_max']} N cannot lift "
+                                   f"{p['vehicle.mass']} kg")
+            return p
+
+        def _build_plant(self):
+            from tps_sim_bridge.plant.backends import make_backend
+            from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
+            from tps_sim_bridge.sil_plant import BatteryModel, SilPlant
+            p = self.p
+            name = p['vehicle_name']
+            pos0 = np.array(p['vehicle.initial_position'], float)
+            if (p['backend'], p['system']) == ('model', 'quadrotor'):
+                prm = QuadrotorPlantParams(mass=p['vehicle.mass'], inertia=np.array(p['vehicle.inertia']),
+                                           thrust_max=p['vehicle.thrust_max'],
+                                           torque_max=np.array(p['vehicle.torque_max']))
+                kwargs = dict(params=prm, state=QuadrotorState(p=pos0, R=rot_z(p['vehicle.initial_yaw'])),
+                              vehicle_name=name, ground_z=0.0)
+            else:   # other backends take their own parameters; the vehicle's name in common
+                kwargs = dict(vehicle_name=name)
+            try:
+                backend = make_backend(p['backend'], p['system'], **kwargs)
+            except (ValueError, TypeError) as e:
+                raise BadParameter('backend', str(e)) from None
+            try:   # start the sim clock at initial_time_s
+                backend.t = p['initial_time_s']
+            except AttributeError:
+                backend.plant.t = p['initial_time_s']   # QuadrotorModel: t is its plant's
+            ap_params = {k: p[f'ardupilot.{k}'] for k in PARAM_SPECS}
+            copter = Copter(CopterConfig(sysid=p['mavlink.sysid'], compid=p['mavlink.compid'],
+                                         require_external_nav=p['mavlink.require_external_nav'],
+                                         ext_nav_timeout_s=p['mavlink.ext_nav_timeout_s']),
+                            ap_params, PosControlParams(angle_max=math.radians(ap_params['ANGLE_MAX'] / 100.0),
+                                                        speed_up=ap_params['WPNAV_SPEED_UP'] / 100.0,
+                                                        speed_down=ap_params['WPNAV_SPEED_DN'] / 100.0))
+            try:
+                inner = AttitudeRateController(InnerLoopParams(
+                    inertia=np.array(p['vehicle.inertia']), torque_max=np.array(p['vehicle.torque_max']),
+                    ang_p=np.array(p['inner.ang_p']), rate_p=np.array(p['inner.rate_p']),
+                    rate_i=np.array(p['inner.rate_i']), rate_d=np.array(p['inner.rate_d']),
+                    rate_imax=p['inner.rate_imax'], rate_max=np.array(p['inner.rate_max']),
+                    attitude_model=p['inner.attitude_model'], k_theta_bar=p['inner.k_theta_bar']))
+            except ValueError as e:
+                raise BadParameter('inner', str(e)) from None
+            bodies = list(backend.body_poses())
+            mocap = SimulatedMocap(MocapConfig(
+                rate_hz=p['mocap.rate_hz'], latency_s=p['mocap.latency_s'], jitter_s=p['mocap.jitter_s'],
+                position_noise_m=p['mocap.position_noise_m'], attitude_noise_rad=p['mocap.attitude_noise_rad'],
+                dropout_prob=p['mocap.dropout_prob'], occlusions=p['mocap.occlusions'], seed=p['seed']),
+                bodies, t0=backend.t)
+            telemetry = Telemetry({k: p[f'telemetry.{k}_hz'] for k in DEFAULT_RATES_HZ})
+            from tps_sim_bridge.autopilot.mavlink_link import MavlinkLink
+            try:
+                link = MavlinkLink(p['mavlink.tcp_host'], p['mavlink.tcp_port'], p['mavlink.udp_out'],
+                                   p['mavlink.sysid'], p['mavlink.compid'])
+            except ValueError as e:
+                raise BadParameter('mavlink.udp_out', str(e)) from None
+            return SilPlant(backend, copter, inner, ThrustMap(p['vehicle.thrust_max'], p['vehicle.thrust_expo']),
+                            mocap, telemetry, link, p['physics_rate_hz'], p['autopilot_rate_hz'],
+                            weight_n=p['vehicle.mass'] * 9.81,
+                            battery=BatteryModel(p['battery.voltage_v'], p['battery.capacity_mah'],
+                                                 p['battery.hover_current_a']))
+
+        # -- publishing -------------------------------------------------------------
+        @staticmethod
+        def _stamp(msg, t):
+            ns = int(round(t * 1e9))
+            msg.sec, msg.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+
+        def publish(self, samples, truths) -> None:
+            frame = self.p['world_frame_id']
+            for s in samples:
+                m = self._PoseStamped()
+                self._stamp(m.header.stamp, s.stamp)
+                m.header.frame_id = frame
+                m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(c) for c in s.p)
+                o = m.pose.orientation
+                o.x, o.y, o.z, o.w = (float(c) for c in s.q)
+                self.mocap_pubs[s.body].publish(m)
+            for tr in truths:
+                m = self._Odometry()
+                self._stamp(m.header.stamp, tr.t)
+                m.header.frame_id = frame
+                m.child_frame_id = f'{tr.body}/base_link'
+                m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z = (float(c) for c in tr.p)
+                o = m.pose.pose.orientation
+                o.x, o.y, o.z, o.w = (float(c) for c in rot_to_quat(tr.R))
+                if tr.v is not None:
+                    vb = tr.R.T @ tr.v
+                    m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z = (float(c) for c in vb)
+                    w = tr.omega
+                    m.twist.twist.angular.x, m.twist.twist.angular.y, m.twist.twist.angular.z = (float(c) for c in w)
+                self.truth_pubs[tr.body].publish(m)
+            t = self.plant.t
+            if t >= self._next_clock - 1e-9:
+                c = self._Clock()
+                self._stamp(c.clock, t)
+                self.clock_pub.publish(c)
+                self._next_clock += 1.0 / self.p['clock_rate_hz']
+            ev = self.plant.copter.events
+            if len(ev) > self._events_seen:
+                for e in ev[self._events_seen:]:
+                    self.get_logger().warning(f'autopilot: {e}')
+                self._events_seen = len(ev)
+
+    return SilPlantNode, rclpy
+
+
+class _Signals:
+    def __init__(self):
+        self.count = 0
+
+    def handler(self, signum, frame):
+        self.count += 1
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``sil_plant``; accepts the usual ``--ros-args ...``."""
+    SilPlantNode, rclpy = make_node_class()
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    sig = _Signals()
+    old = {s: signal.signal(s, sig.handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = executor = None
+    try:
+        try:
+            node = SilPlantNode()
+        except BadParameter as e:
+            print(f'{NODE_NAME}: {e}', file=sys.stderr, flush=True)
+            return EXIT_BAD_PARAMETER
+        except OSError as e:
+            print(f"{NODE_NAME}: invalid parameter 'mavlink.tcp_port': cannot listen: {e}",
+                  file=sys.stderr, flush=True)
+            return EXIT_PORT
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        plant, rtf = node.plant, node.p['real_time_factor']
+        link = plant.link
+        print(f'{NODE_NAME}: MAVLink TCP {node.p["mavlink.tcp_host"]}:{link.tcp_port} '
+              f'backend={node.p["backend"]}/{node.p["system"]} bodies={plant.mocap.bodies} '
+              f'physics={node.p["physics_rate_hz"]} Hz rtf={rtf}', flush=True)
+        wall0, sim0 = time.monotonic(), plant.t
+        next_spin = wall0
+        while sig.count == 0:
+            samples, truths = plant.step()
+            node.publish(samples, truths)
+            now = time.monotonic()
+            if rtf > 0.0:
+                ahead = (plant.t - sim0) / rtf - (now - wall0)
+                if ahead > 0.002:
+                    time.sleep(ahead)
+                    now = time.monotonic()
+            if now >= next_spin:
+                executor.spin_once(timeout_sec=0.0)
+                next_spin = now + 0.02
+        achieved = (plant.t - sim0) / max(time.monotonic() - wall0, 1e-9)
+        print(f'{NODE_NAME}: stopped at sim t={plant.t:.3f} s, achieved real-time factor {achieved:.3f}',
+              flush=True)
+        return EXIT_OK
+    finally:
+        if node is not None and getattr(node, 'plant', None) is not None and node.plant.link is not None:
+            node.plant.link.close()
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
