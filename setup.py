@@ -65,6 +65,7 @@ setup(
             'bag_record = tps_sim_bridge.bag_record_node:main',
             'bag_replay = tps_sim_bridge.bag_replay_node:main',
             'flight_report = tps_sim_bridge.flight_report:main',
+            'sil_plant = tps_sim_bridge.sil_plant_node:main',
             # --- end of console scripts ----------------------------------------------
         ],
     },
