@@ -57,7 +57,7 @@ def parse_args(argv: List[str]):
 
 def make_recorder(args):
     import rclpy
-    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
@@ -118,8 +118,12 @@ def make_recorder(args):
             cb = (lambda data, t=topic: self._on_message(t, data))
             events = SubscriptionEventCallbacks(
                 message_lost=lambda info, t=topic: self._on_lost(t, info))
-            # (rclpy skips an event the rmw does not support, with a log line)
-            sub = self.create_subscription(cls, topic, cb, qos, raw=True, event_callbacks=events)
+            try:
+                sub = self.create_subscription(cls, topic, cb, qos, raw=True,
+                                               event_callbacks=events)
+            except UnsupportedEventTypeError:  # an rmw without the message_lost event
+                self.get_logger().warning(f"{topic}: the rmw reports no message_lost events")
+                sub = self.create_subscription(cls, topic, cb, qos, raw=True)
             self.subs[topic] = sub
             self.types[topic] = msgtype
             print(f"bag_record: recording {topic} ({msgtype}, {qos.reliability.name.lower()}, "
