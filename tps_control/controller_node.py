@@ -35,7 +35,7 @@ def make_node_class():
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, String
+    from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, MultiArrayLayout, String
     from std_srvs.srv import Trigger
 
     from . import safety
@@ -225,8 +225,9 @@ def make_node_class():
                 return
             self._compute_s.append(time.perf_counter() - c0)
             self._publish_setpoint(out, samples["vehicle"].stamp_ns)
-            self.state_pub.publish(Float64MultiArray(layout=_layout(self.state_layout),
-                                                     data=[float(x) for x in state]))
+            self.state_pub.publish(Float64MultiArray(
+                layout=MultiArrayLayout(dim=self.state_layout, data_offset=0),
+                data=[float(x) for x in state]))
             self._counts["published"] += 1
             self._counts["sat_thrust"] += lim.thrust_saturated
             self._counts["sat_tilt"] += lim.tilt_saturated
@@ -317,10 +318,6 @@ def make_node_class():
             msg = DiagnosticArray(status=[status])
             msg.header.stamp = self.get_clock().now().to_msg()
             self.diag_pub.publish(msg)
-
-    def _layout(dims):
-        from std_msgs.msg import MultiArrayLayout
-        return MultiArrayLayout(dim=dims, data_offset=0)
 
     return ControllerNode, rclpy
 
