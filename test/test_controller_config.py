@@ -133,3 +133,19 @@ def test_unknown_system_is_named():
         adapter_class('hexacopter')
     assert err.value.name == 'system' and 'quadrotor' in str(err.value)
     assert 'quadrotor' in REGISTRY
+
+
+@pytest.mark.parametrize('changes, name, words', [
+    (dict(sat_k_p=[1.0, 2.0]), 'sat_k_p', '3 numbers'),
+    (dict(sat_k_v=[1.0, -1.0, 1.0]), 'sat_k_v', 'positive'),
+    (dict(sat_sigma_i_z=0.0), 'sat_sigma_i_z', 'violates'),
+    (dict(thrust_max=15.0), 'thrust_max', '(mass + load_mass) * gravity = 15.57 N'),
+    (dict(load_mass=None), 'load_mass', 'missing'),
+])
+def test_saturated_load_parameters_are_named(changes, name, words):
+    raw = yaml_params(CONFIG_DIR / 'controller_slung_load_saturated.yaml')
+    raw.update(changes)
+    cls = adapter_class('slung_load_saturated')
+    with pytest.raises(ConfigError) as err:
+        cls(load_config(raw, cls.params))
+    assert err.value.name == name and words in str(err.value), str(err.value)

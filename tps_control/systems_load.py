@@ -6,8 +6,10 @@ load odometry (p, v). Output level: ``force`` only (the law's output is the worl
 U r on the vehicle; turning it into rates or torques needs an attitude loop the thesis
 leaves to the autopilot). ``mass`` is the vehicle mass M.
 
-``slung_load_saturated`` (Section 2.5) registers here once tps_control.slung_load provides
-SaturatedLoadController.
+``slung_load_saturated``: SaturatedLoadController (Section 2.5, (2.5.10)-(2.5.11)) with
+integral action on the load height; force level only. controller/reset_estimator resets the
+integral I_z. Its gains (sat_* parameters) are not yet checked against the attitude-loop
+delay bound of Theorem 2.5.3 at start-up.
 """
 from __future__ import annotations
 
@@ -15,12 +17,13 @@ import numpy as np
 
 from .disturbance import ThrustDisturbanceEstimator
 from .geometry import heading
-from .node_config import BOOL, DOUBLE, STRING, ConfigError, ParamSpec
+from .node_config import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, ParamSpec
+from .saturated_load import SaturatedGains, SaturatedLoadController
 from .slung_load import SlungLoadController, SlungLoadParams
 from .supervisor import Anchor
 from .systems import Command, SystemAdapter, register
 
-LOAD_PARAMS = (
+CABLE_PARAMS = (
     ParamSpec("load_mass", DOUBLE, "load mass m (kg)", lo=0.0, hi=100.0, lo_open=True),
     ParamSpec("cable_length", DOUBLE, "cable length L (m)", lo=0.0, hi=20.0, lo_open=True),
     ParamSpec("load_frame", STRING, "expected child_frame_id of the load odometry",
@@ -28,6 +31,8 @@ LOAD_PARAMS = (
     ParamSpec("cable_tolerance_m", DOUBLE, "a measured |P - p| further than this from L is "
               "refused as a bad state (slack cable or mocap glitch) (m)", 0.05, lo=0.0, hi=1.0,
               lo_open=True),
+)
+LOAD_PARAMS = CABLE_PARAMS + (
     ParamSpec("use_estimator", BOOL, "estimate the thrust disturbance b (2.4.24)-(2.4.28)", True),
     ParamSpec("estimator_k_b", DOUBLE, "estimator gain k_b (2.4.26)", 5.0, lo=0.0, hi=1e4,
               lo_open=True),
@@ -35,6 +40,14 @@ LOAD_PARAMS = (
               lo_open=True),
     ParamSpec("estimator_b_max", DOUBLE, "bound on |b| (N)", 0.5, lo=0.0, hi=100.0),
 )
+
+
+def _load_params(v: dict) -> SlungLoadParams:
+    hover = (v["mass"] + v["load_mass"]) * v["gravity"]
+    if not hover < v["thrust_max"]:
+        raise ConfigError("thrust_max", f"{v['thrust_max']} N must exceed the hover thrust "
+                          f"(mass + load_mass) * gravity = {hover:.4g} N")
+    return SlungLoadParams(M=v["mass"], m=v["load_mass"], L=v["cable_length"], gravity=v["gravity"])
 
 
 @register
@@ -49,14 +62,9 @@ class SlungLoadAdapter(SystemAdapter):
     def __init__(self, config):
         super().__init__(config)
         v = config.values
-        hover = (v["mass"] + v["load_mass"]) * v["gravity"]
-        if not hover < v["thrust_max"]:
-            raise ConfigError("thrust_max", f"{v['thrust_max']} N must exceed the hover thrust "
-                              f"(mass + load_mass) * gravity = {hover:.4g} N")
+        params = _load_params(v)
         est = (ThrustDisturbanceEstimator(v["estimator_k_b"], v["estimator_eps"], v["estimator_b_max"])
                if v["use_estimator"] else None)
-        params = SlungLoadParams(M=v["mass"], m=v["load_mass"], L=v["cable_length"],
-                                 gravity=v["gravity"])
         self.core = SlungLoadController(params, config.trajectory(), tps=config.tps(), estimator=est,
                                         cable_tolerance=v["cable_tolerance_m"])
 
@@ -81,3 +89,65 @@ class SlungLoadAdapter(SystemAdapter):
         old = est.b_hat
         est.reset(0.0)
         return True, f"b_hat reset to 0 (was {old:.4g} N)"
+
+
+SATURATED_PARAMS = CABLE_PARAMS + (
+    ParamSpec("sat_k_p", DOUBLE_ARRAY, "k_p per axis x, y, z of (2.5.10) (1/s^2)", [3.5, 3.5, 1.0]),
+    ParamSpec("sat_k_v", DOUBLE_ARRAY, "k_v per axis of (2.5.10) (1/s)", [5.5, 5.5, 1.2]),
+    ParamSpec("sat_sigma_p", DOUBLE_ARRAY, "position saturation levels (m)", [0.5, 0.5, 0.5]),
+    ParamSpec("sat_sigma_v", DOUBLE_ARRAY, "velocity saturation levels (m/s)", [0.5, 0.5, 0.5]),
+    ParamSpec("sat_k_theta", DOUBLE, "cable-angle gain k_theta of (2.5.11) (1/s^2)", -2.0,
+              lo=-1000.0, hi=1000.0),
+    ParamSpec("sat_k_i_z", DOUBLE, "integral gain on the load height (1/s^3)", 0.25, lo=0.0,
+              hi=1000.0),
+    ParamSpec("sat_sigma_i_z", DOUBLE, "integral saturation level (m/s^2)", 0.5, lo=0.0, hi=100.0,
+              lo_open=True),
+)
+
+
+@register
+class SaturatedLoadAdapter(SystemAdapter):
+    name = "slung_load_saturated"
+    inputs = ("vehicle", "load")
+    levels = ("force",)
+    params = SATURATED_PARAMS
+    state_labels = ("e_x", "e_y", "e_z", "e_norm", "ref_x", "ref_y", "ref_z", "yaw_ref",
+                    "integral", "tension", "sat_e_x", "sat_e_y", "sat_e_z")
+
+    def __init__(self, config):
+        super().__init__(config)
+        v = config.values
+        params = _load_params(v)
+        for name in ("sat_k_p", "sat_k_v", "sat_sigma_p", "sat_sigma_v"):
+            if len(v[name]) != 3:
+                raise ConfigError(name, f"needs 3 numbers (x, y, z), got {v[name]!r}")
+        try:
+            gains = SaturatedGains(k_p=np.array(v["sat_k_p"]), k_v=np.array(v["sat_k_v"]),
+                                   sigma_p=np.array(v["sat_sigma_p"]),
+                                   sigma_v=np.array(v["sat_sigma_v"]), k_theta=v["sat_k_theta"],
+                                   k_i_z=v["sat_k_i_z"], sigma_i_z=v["sat_sigma_i_z"])
+        except ValueError as err:
+            name = next((p.name for p in SATURATED_PARAMS
+                         if p.name.startswith("sat_") and str(err).startswith(p.name[4:])), "sat_k_p")
+            raise ConfigError(name, str(err)) from None
+        self.core = SaturatedLoadController(params, config.trajectory(), gains=gains,
+                                            cable_tolerance=v["cable_tolerance_m"])
+
+    def set_trajectory(self, trajectory) -> None:
+        self.core.trajectory = trajectory
+
+    def anchor(self, samples: dict) -> Anchor:
+        return Anchor(samples["load"].p.copy(), heading(samples["vehicle"].R))
+
+    def compute(self, t: float, samples: dict) -> Command:
+        veh, load = samples["vehicle"], samples["load"]
+        cmd = self.core.update(t, veh.p, veh.v, load.p, load.v)
+        e = cmd.position_error
+        monitor = (*e, float(np.linalg.norm(e)), *cmd.reference, cmd.yaw_reference, cmd.integral,
+                   cmd.tension, *(float(x) for x in cmd.saturated))
+        return Command(cmd.force_world, cmd.thrust, None, None, cmd.yaw_reference, monitor)
+
+    def reset_estimator(self) -> tuple[bool, str]:
+        old = self.core.integral
+        self.core.reset_integral()
+        return True, f"integral I_z reset to 0 (was {old:.4g} m s)"

@@ -1,0 +1,68 @@
+# tps_controller, system slung_load_saturated: the saturated law with integral action of
+# thesis 2.5 ((2.5.10)-(2.5.11)), experiments of 2.5.7: IRIS+ with a 0.145 kg wood block on a
+# 0.9 m cable; the LOAD flies a 1.04 m circle at 0.1 rev/s around (0, 0, 0.5) (Fig 2.17).
+#   tps_controller --ros-args --params-file config/controller_slung_load_saturated.yaml -r __ns:=/uav1
+# '/**' applies to any node name and namespace. Units SI, frames world ENU / body FLU.
+/**:
+  ros__parameters:
+    system: slung_load_saturated
+    output_level: force            # the load law outputs the world force on the vehicle
+    rate_hz: 200.0
+    trigger: timer                 # timer | odometry (also on each odometry: lower latency)
+    odom_topic: odom               # -> /uav1/odom
+    load_odom_topic: /load/odom
+    load_frame: load/base_link
+    tracking_lost_topics: [tracking_lost, /load/tracking_lost]
+    world_frame: world
+    body_frame: ""                 # '' -> '<namespace>/base_link', e.g. uav1/base_link
+    odom_timeout_s: 0.1
+    max_future_s: 0.02
+    quat_tolerance: 0.001
+    jump_speed_mps: 10.0
+    jump_margin_m: 0.05
+    jump_rate_radps: 20.0
+    jump_margin_rad: 0.1
+    # IRIS+ (thesis 2.4.6 mass; RotorS iris inertia)
+    mass: 1.442
+    inertia: [0.0347563, 0.0458929, 0.0977]
+    gravity: 9.81
+    load_mass: 0.145
+    cable_length: 0.9
+    cable_tolerance_m: 0.05
+    # gains of 2.5.7 (per axis x, y, z); controller/reset_estimator resets the integral
+    sat_k_p: [3.5, 3.5, 1.0]       # 1/s^2
+    sat_k_v: [5.5, 5.5, 1.2]       # 1/s
+    sat_sigma_p: [0.5, 0.5, 0.5]   # m
+    sat_sigma_v: [0.5, 0.5, 0.5]   # m/s
+    sat_k_theta: -2.0              # 1/s^2 (swing damping; sign discussed in tps_control/saturated_load.py)
+    sat_k_i_z: 0.25                # 1/s^3
+    sat_sigma_i_z: 0.5             # m/s^2
+    # TPS gains: not used by the saturated law (declared for every system)
+    di_u_inf: 1.3797999199359359
+    di_k: 1.0
+    v_theta: 50.0
+    k_theta: 1.0
+    v_omega: 50.0
+    k_omega: 1.0
+    eps: 0.0                       # 0: linear V_theta
+    alpha: 1.0
+    k_yaw: 2.0                     # unused by the load law (yaw left to the autopilot)
+    k_yaw_rate: 10.0
+    # limits
+    max_tilt_rad: 0.6109           # 35 deg
+    thrust_min: 1.0                # N
+    thrust_max: 30.0               # N (IRIS+ about 2.1 x hover)
+    geofence_min: [-2.5, -2.5, -0.1]
+    geofence_max: [2.5, 2.5, 2.5]
+    land_speed_mps: 0.3
+    land_z: 0.0
+    land_tolerance_m: 0.05
+    trajectory:
+      type: circle
+      center: [0.0, 0.0, 0.5]
+      radius: 1.04
+      period: 10.0
+      phase: 0.0
+      ramp_time: 0.0
+      yaw: 0.0
+      yaw_rate: 0.0
