@@ -145,8 +145,10 @@ def test_impulses_change_momentum_by_the_impulse():
 
 def test_bad_arguments_are_refused_by_name():
     b = make_backend("mujoco", "quadrotor")
-    with pytest.raises(ValueError, match="whole number of MuJoCo timesteps"):
-        b.step(1.5e-3, 1.0, np.zeros(3))
+    b.step(1.5e-3, 1.0, np.zeros(3))  # two substeps of 0.75 ms
+    assert math.isclose(b.t, 1.5e-3, rel_tol=1e-12) and b.model.opt.timestep == 0.75e-3
+    with pytest.raises(ValueError, match="dt"):
+        b.step(0.0, 1.0, np.zeros(3))
     with pytest.raises(ValueError, match="thrust"):
         b.step(1e-3, float("nan"), np.zeros(3))
     with pytest.raises(ValueError, match="not physical"):

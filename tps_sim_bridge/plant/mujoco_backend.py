@@ -3,9 +3,10 @@ physics peer of the model backends, with real contacts (take-off and landing) an
 that goes slack (a length-limited spatial tendon, ``mujoco_models``).
 
 Same PhysicsBackend interface and constructor keywords as ``QuadrotorModel`` /
-``QuadrotorLoadModel``. MuJoCo advances in fixed steps of ``timestep`` (default 1 ms) with
-its RK4 integrator (the model backends are RKMK4 too); ``step(dt, ...)`` takes
-round(dt / timestep) of them and refuses a dt that is not a whole number of them.
+``QuadrotorLoadModel``. MuJoCo advances with its RK4 integrator (the model backends are
+RKMK4 too) in steps of at most ``timestep`` (default 1 ms): ``step(dt, ...)`` takes
+ceil(dt / timestep) equal substeps (so 1 kHz is 1 ms steps, and the 1200 Hz of ArduPilot's
+SITL lock-step is 1/1200 s steps).
 
 State mapping: qpos of a free joint is (position world, quaternion w x y z body-to-world),
 qvel is (linear velocity world, angular velocity in the body frame) -- so
@@ -23,6 +24,7 @@ callback someone else installed. Not thread-safe: step MuJoCo backends from one 
 """
 from __future__ import annotations
 
+import math
 import weakref
 
 import mujoco
@@ -147,9 +149,10 @@ class MujocoQuadrotor:
     # -- PhysicsBackend -------------------------------------------------------------
     def step(self, dt: float, thrust: float, torque) -> None:
         prm = self.params
-        n = round(positive("dt", dt) / self.timestep)
-        if n < 1 or abs(n * self.timestep - dt) > 1e-9 * max(dt, 1.0):
-            raise ValueError(f"dt = {dt} s is not a whole number of MuJoCo timesteps ({self.timestep} s)")
+        n = max(1, math.ceil(positive("dt", dt) / self.timestep - 1e-9))
+        h = dt / n
+        if h != self.model.opt.timestep:
+            self.model.opt.timestep = h
         T = min(max(finite_scalar("thrust", thrust), 0.0), prm.thrust_max)
         tau = np.clip(finite_vector("torque", torque), -prm.torque_max, prm.torque_max)
         self.data.ctrl[0] = T
