@@ -4,14 +4,17 @@ parses them), lock-step at 1200 Hz; the quad-X motor model and mixer signs; the 
 counting rules (resend, restart, lost frames); bad packets."""
 import math
 import re
+import signal
 import socket
 import struct
+import subprocess
 import threading
 
 import numpy as np
 import pytest
 
 from plant_helpers import G, M, PRM
+from ros_helpers import console_script
 from tps_sim_bridge.plant.backends import make_backend
 from tps_sim_bridge.plant.quadrotor import QuadrotorState
 from tps_sim_bridge.sitl_json import (DEFAULT_PORT, QuadXParams, SitlJsonPhysics, SitlJsonServer, mix,
@@ -219,3 +222,26 @@ def test_hover_pwm_holds_the_vehicle():
         physics.step(1.0 / RATE, pwm)
     s = physics.backend.vehicle()
     assert abs(s.p[2] - 2.0) < 1e-9 and np.allclose(s.omega, 0, atol=1e-12)
+
+
+def test_console_script_serves_sitl_and_reports_on_sigint():
+    proc = subprocess.Popen([str(console_script("sitl_json_physics")), "--system", "slung_load", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        banner = proc.stdout.readline()
+        match = re.search(r"model/slung_load on udp 127\.0\.0\.1:(\d+)", banner)
+        assert match, banner
+        client = SitlClient(("127.0.0.1", int(match.group(1))))
+        try:
+            for k in range(3):
+                got = sim_json_parse(client.exchange(k, [1000] * 16))
+            assert got["timestamp"] == pytest.approx(3 / RATE)
+        finally:
+            client.close()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=10)
+        assert proc.returncode == 0 and "frames=3 duplicates=0" in err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
