@@ -149,6 +149,9 @@ def test_bad_arguments_are_refused_by_name():
     assert math.isclose(b.t, 1.5e-3, rel_tol=1e-12) and b.model.opt.timestep == 0.75e-3
     with pytest.raises(ValueError, match="dt"):
         b.step(0.0, 1.0, np.zeros(3))
+    b.t = 100.0  # the clock can start elsewhere, as the model backends' can
+    b.step(1e-3, 1.0, np.zeros(3))
+    assert math.isclose(b.t, 100.001, rel_tol=1e-12)
     with pytest.raises(ValueError, match="thrust"):
         b.step(1e-3, float("nan"), np.zeros(3))
     with pytest.raises(ValueError, match="not physical"):

@@ -146,6 +146,10 @@ class MujocoQuadrotor:
     def t(self) -> float:
         return float(self.data.time)
 
+    @t.setter
+    def t(self, value: float) -> None:  # e.g. to start the sim clock elsewhere than 0
+        self.data.time = finite_scalar("t", value)
+
     # -- PhysicsBackend -------------------------------------------------------------
     def step(self, dt: float, thrust: float, torque) -> None:
         prm = self.params
