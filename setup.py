@@ -66,6 +66,7 @@ setup(
             'bag_replay = tps_sim_bridge.bag_replay_node:main',
             'flight_report = tps_sim_bridge.flight_report:main',
             'sil_plant = tps_sim_bridge.sil_plant_node:main',
+            'mavlink_bridge = tps_sim_bridge.mavlink_bridge_node:main',
             'sitl_json_physics = tps_sim_bridge.sitl_json:main',
             # --- end of console scripts ----------------------------------------------
         ],

@@ -207,7 +207,7 @@ def test_forwarder_decimates_and_counts_reacquisitions():
 
 
 # -- preflight ------------------------------------------------------------------------------
-GOOD = {"GUID_OPTIONS": 8, "ATC_ANGLE_BOOST": 0, "GUID_TIMEOUT": 3, "VISO_TYPE": 1,
+GOOD = {"GUID_OPTIONS": 8, "ATC_ANGLE_BOOST": 0, "GUID_TIMEOUT": 3,
         "EK3_SRC1_POSXY": 6, "EK3_SRC1_POSZ": 6, "EK3_SRC1_YAW": 6, "EK3_SRC1_VELXY": 0,
         "EK3_SRC1_VELZ": 0}
 
@@ -220,7 +220,7 @@ def test_good_configuration_passes():
 @pytest.mark.parametrize("name,value,needed", [
     ("GUID_OPTIONS", 0, "bit 3 set (value 8)"), ("ATC_ANGLE_BOOST", 1, "0"),
     ("GUID_TIMEOUT", 0.2, "0.25 < value <= 3.0 s"), ("EK3_SRC1_POSXY", 3, "6"),
-    ("EK3_SRC1_YAW", 1, "6"), ("VISO_TYPE", 0, "1"), ("EK3_SRC1_VELXY", 6, "0")])
+    ("EK3_SRC1_YAW", 1, "6"), ("EK3_SRC1_VELXY", 6, "0")])
 def test_each_contradiction_is_named(name, value, needed):
     cfg = preflight.PreflightConfig(path="attitude", setpoint_timeout_s=0.25)
     refusals = preflight.check({**GOOD, name: value}, cfg, extnav_age_s=0.01)

@@ -15,10 +15,11 @@ source, master 2025):
 * GUID_TIMEOUT (s, default 3): after it without setpoints ``angle_control_run`` levels the
   vehicle and holds altitude; it must be longer than the bridge's own setpoint timeout (else
   ArduPilot times out first on every gap) and at most ``guid_timeout_max_s`` -- GUIDED paths.
-* External navigation (mocap): VISO_TYPE = 1 (MAVLink, libraries/AP_VisualOdom),
-  EK3_SRC1_POSXY = 6, EK3_SRC1_POSZ = 6, EK3_SRC1_YAW = 6 (6 = ExternalNav); EK3_SRC1_VELXY
+* External navigation (mocap): EK3_SRC1_POSXY = 6, EK3_SRC1_POSZ = 6, EK3_SRC1_YAW = 6 (6 = ExternalNav); EK3_SRC1_VELXY
   and EK3_SRC1_VELZ = 6 only when ODOMETRY (which carries velocity) is sent, else 0 (none):
-  VISION_POSITION_ESTIMATE carries no velocity.
+  VISION_POSITION_ESTIMATE carries no velocity. VISO_TYPE (must be 1, MAVLink) is not read:
+  with it 0 the EKF gets no position and ArduPilot's own pre-arm ("Need Position Estimate")
+  refuses, and the SIL emulation has no such parameter.
 * Battery compensation in the bridge: MOT_BAT_VOLT_MAX = 0 (else ArduPilot compensates too)
   and MOT_THST_EXPO equal to the bridge's ``thrust_expo`` (the curve it inverts).
 * RC path (STABILIZE): ANGLE_MAX (centidegrees) and PILOT_Y_RATE (deg/s, PILOT_Y_EXPO = 0)
@@ -69,7 +70,7 @@ def required_parameters(cfg: PreflightConfig) -> list[str]:
     if cfg.path == "rc":
         names += ["ANGLE_MAX", "PILOT_Y_RATE", "PILOT_Y_EXPO"]
     if cfg.extnav:
-        names += ["VISO_TYPE", "EK3_SRC1_POSXY", "EK3_SRC1_POSZ", "EK3_SRC1_YAW",
+        names += ["EK3_SRC1_POSXY", "EK3_SRC1_POSZ", "EK3_SRC1_YAW",
                   "EK3_SRC1_VELXY", "EK3_SRC1_VELZ"]
     if cfg.battery_compensation:
         names += ["MOT_BAT_VOLT_MAX", "MOT_THST_EXPO"]
@@ -121,8 +122,6 @@ def check(params: Mapping[str, float], cfg: PreflightConfig,
         if have("PILOT_Y_EXPO"):
             _equal(p, "PILOT_Y_EXPO", 0, "the bridge maps yaw rate to the stick linearly", out)
     if cfg.extnav:
-        if have("VISO_TYPE"):
-            _equal(p, "VISO_TYPE", 1, "MAVLink visual odometry receives the mocap", out)
         for n in ("EK3_SRC1_POSXY", "EK3_SRC1_POSZ", "EK3_SRC1_YAW"):
             if have(n):
                 _equal(p, n, EXTERNAL_NAV, "6 = ExternalNav: the mocap is the position/yaw source", out)

@@ -1,0 +1,142 @@
+"""SIL harness for mavlink_bridge tests: sil_plant + mocap_ingest + mavlink_bridge (+ optionally
+tps_controller) as separate processes talking ROS 2 and real MAVLink over UDP on loopback,
+and an in-process rclpy client (own Context on the test's domain id) that calls services and
+watches topics."""
+import socket
+import time
+
+from ros_helpers import REPO, Proc
+
+PLANT_YAML = REPO / 'config' / 'sil_plant_quadrotor.yaml'
+MOCAP_YAML = REPO / 'config' / 'mocap_ingest.yaml'
+BRIDGE_YAML = REPO / 'config' / 'mavlink_bridge.yaml'
+CONTROLLER_YAML = REPO / 'config' / 'controller_quadrotor.yaml'
+# autopilot set-up a thrust path needs (the plant's YAML has ArduPilot's defaults there)
+GOOD_AUTOPILOT = ('ardupilot.GUID_OPTIONS:=8.0', 'ardupilot.ATC_ANGLE_BOOST:=0.0')
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(('127.0.0.1', 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _cmd(exe, yaml, params, ns=None):
+    cmd = [str(exe), '--ros-args', '--params-file', str(yaml)]
+    if ns:
+        cmd += ['-r', f'__ns:={ns}']
+    for p in params:
+        cmd += ['-p', p]
+    return cmd
+
+
+class Sil:
+    """Start with ``Sil(ros_env, console_script, ...)``; ``close()`` stops everything."""
+
+    def __init__(self, env, console_script, plant_params=(), bridge_params=(), controller=None,
+                 bridge_port=None, plant_udp_port=None):
+        self.env = env
+        self.port = bridge_port or free_udp_port()
+        self.procs = {}
+        self.procs['plant'] = Proc(_cmd(console_script('sil_plant'), PLANT_YAML,
+                                        ['mavlink.tcp_port:=0',
+                                         f'mavlink.udp_out:=127.0.0.1:{plant_udp_port or self.port}',
+                                         *plant_params]), env)
+        self.procs['mocap'] = Proc(_cmd(console_script('mocap_ingest'), MOCAP_YAML, ['use_sim_time:=true']), env)
+        self.procs['bridge'] = Proc(_cmd(console_script('mavlink_bridge'), BRIDGE_YAML,
+                                         [f'connection.url:=udpin:127.0.0.1:{self.port}', 'use_sim_time:=true',
+                                          'extnav.message:=both', 'thrust.max_thrust_n:=28.29',
+                                          *bridge_params], ns='/uav1'), env)
+        if controller is not None:
+            self.procs['controller'] = Proc(_cmd(console_script('tps_controller'), CONTROLLER_YAML,
+                                                 ['use_sim_time:=true', *controller], ns='/uav1'), env)
+
+    def output(self, name):
+        return self.procs[name].output_so_far()
+
+    def close(self):
+        for p in reversed(list(self.procs.values())):
+            try:
+                p.stop(timeout=10)
+            except AssertionError:
+                p.kill()
+
+
+class Client:
+    """In-process rclpy node on the test's domain: services, latched topics, odometry."""
+
+    def __init__(self, domain_id: int, ns='/uav1'):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+        from std_msgs.msg import Bool, String
+
+        self.rclpy = rclpy
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = rclpy.create_node('bridge_test_client', namespace=ns, context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        latched = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        events = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                            depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        sensor = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=5)
+        self.armed = self.mode = None
+        self.failsafe = []
+        self.truth = []       # (t, x, y, z) of the plant's ground truth
+        self.diag = {}
+        self.node.create_subscription(Bool, 'mavlink/armed', lambda m: setattr(self, 'armed', m.data), latched)
+        self.node.create_subscription(String, 'mavlink/mode', lambda m: setattr(self, 'mode', m.data), latched)
+        self.node.create_subscription(String, 'mavlink/failsafe', lambda m: self.failsafe.append(m.data), events)
+        self.node.create_subscription(Odometry, '/uav1/ground_truth', self._on_truth, sensor)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+
+    def _on_truth(self, m):
+        p = m.pose.pose.position
+        self.truth.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, p.x, p.y, p.z))
+
+    def _on_diag(self, m):
+        for st in m.status:
+            if st.name.startswith('mavlink_bridge'):
+                self.diag = {kv.key: kv.value for kv in st.values}
+
+    def spin(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.02)
+
+    def wait_for(self, pred, timeout, what=''):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if pred():
+                return True
+            self.ex.spin_once(timeout_sec=0.02)
+        return pred()
+
+    def call(self, service, timeout=15.0):
+        from std_srvs.srv import Trigger
+        cli = self.node.create_client(Trigger, service)
+        try:
+            if not cli.wait_for_service(timeout_sec=10.0):
+                raise AssertionError(f'service {service} not available')
+            fut = cli.call_async(Trigger.Request())
+            end = time.monotonic() + timeout
+            while not fut.done() and time.monotonic() < end:
+                self.ex.spin_once(timeout_sec=0.02)
+            if not fut.done():
+                raise AssertionError(f'{service}: no answer within {timeout} s')
+            r = fut.result()
+            return r.success, r.message
+        finally:
+            self.node.destroy_client(cli)
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.ctx)
