@@ -1,0 +1,299 @@
+"""The numbers of a flight report (no rclpy): a :class:`Flight` -> a JSON-able dict + Markdown.
+
+Conventions (also in the README):
+
+* time axis: header stamps (s) minus the first odometry stamp; receive-time-only data
+  (status strings) is put on it with the recorder/stamp clock offset when the two clocks
+  differ by more than 1 s (recorder on wall time, flight on sim time), else as is;
+* tracking error: the rows of controller/state in TRACKING segments with trajectory time
+  t >= ``settle_time``; error = odometry position (linearly interpolated at the row's
+  odometry stamp) minus the recorded reference; the tracked body is the one (vehicle or
+  /load) closest to the reference on average (the load for load systems);
+* cable angles: load position interpolated at the vehicle stamps, after the same
+  settling window (from the first TRACKING row, + settle_time);
+* estimator error: state columns ``b_hat*`` against ``b_true`` (given) or ``b_true*`` columns;
+* latency: setpoint receive time minus the odometry stamp it carries;
+* dropped: bag_record's counts, and gaps in each odometry / setpoint stamp sequence.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import metrics
+from .extract import Flight
+from .shadow import REF_LABELS, segment_starts
+
+CLOCK_MISMATCH_S = 1.0
+
+
+def _clean(x):
+    """JSON-able: NaN -> None, numpy scalars -> Python."""
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def clock_offset(fl: Flight) -> float:
+    """median(receive - stamp) of the odometry when it exceeds CLOCK_MISMATCH_S, else 0."""
+    lat = [np.median(o.log - o.stamp) for o in fl.odom.values() if len(o.stamp)]
+    off = float(np.median(lat)) if lat else 0.0
+    return off if abs(off) > CLOCK_MISMATCH_S else 0.0
+
+
+def modes(fl: Flight, ns: str):
+    """(row modes, warnings) of ns's controller/state rows from its controller/status."""
+    st = fl.state[ns]
+    ev = next((e for e in fl.events if e.topic == f"{ns.rstrip('/')}/controller/status"), None)
+    warnings = []
+    t = st.col("t")
+    if t is None:
+        return np.array(["UNKNOWN"] * len(st.log)), ["controller/state has no 't' column"]
+    on = [] if ev is None else [(int(round(l * 1e9)), s) for l, s in zip(ev.log, ev.text)
+                                if " output=on" in s]
+    starts = segment_starts(list(t), [int(round(l * 1e9)) for l in st.log], on, warnings)
+    out = np.empty(len(t), dtype=object)
+    bounds = [i for i, _ in starts] + [len(t)]
+    for (a, status), b in zip(starts, bounds[1:]):
+        out[a:b] = status.split(" ", 1)[0]
+    return out, warnings
+
+
+def tracking(fl: Flight, ns: str, settle_time: float) -> dict | None:
+    st = fl.state.get(ns)
+    if st is None or not all(n in st.labels for n in REF_LABELS) or st.col("stamp") is None:
+        return None
+    mode, warnings = modes(fl, ns)
+    ref = np.stack([st.col(n) for n in REF_LABELS[:3]], axis=1)
+    stamp, t = st.col("stamp"), st.col("t")
+    best = None
+    for body in [ns, "/load"]:
+        o = fl.odom.get(body)
+        if o is None or len(o.stamp) < 2:
+            continue
+        p = metrics.interp_rows(stamp, o.stamp, o.p)
+        err = p - ref
+        score = float(np.mean(np.linalg.norm(err, axis=1)))
+        if best is None or score < best[0]:
+            best = (score, body, err)
+    if best is None:
+        return {"available": False, "why": f"no odometry for {ns} or /load"}
+    _, body, err = best
+    track = mode == "TRACKING"
+    window = track & metrics.after(t, settle_time)
+    rms, mx = metrics.rms_max(err[window])
+    return {"available": True, "tracked_body": body, "settle_time_s": settle_time,
+            "samples": int(window.sum()), "rms_m": rms, "max_m": mx,
+            "rms_per_axis_m": [float(np.sqrt(np.mean(err[window, j] ** 2))) if window.any()
+                               else math.nan for j in range(3)],
+            "tracking_rows": int(track.sum()), "warnings": warnings,
+            "_err": err, "_mode": mode, "_t_axis": stamp - fl.t0,
+            "_track_start": float(stamp[track][0] - fl.t0) if track.any() else math.nan}
+
+
+def cable(fl: Flight, ns: str, start: float, settle_time: float) -> dict | None:
+    veh, load = fl.odom.get(ns), fl.odom.get("/load")
+    if veh is None or load is None or ns == "/load":
+        return None
+    inside = (veh.stamp >= load.stamp[0]) & (veh.stamp <= load.stamp[-1])
+    ts = veh.stamp[inside]
+    ang = metrics.cable_angles(veh.p[inside], metrics.interp_rows(ts, load.stamp, load.p))
+    t_axis = ts - fl.t0
+    begin = (start if math.isfinite(start) else 0.0) + settle_time
+    w = t_axis >= begin
+    deg = np.degrees(ang[w])
+    std = deg[:, :2].std(axis=0) if len(deg) else np.array([math.nan, math.nan])
+    return {"from_s": begin, "samples": int(w.sum()), "std_x_deg": float(std[0]),
+            "std_y_deg": float(std[1]), "std_max_deg": float(np.max(std)),
+            "max_total_deg": float(deg[:, 2].max()) if len(deg) else math.nan,
+            "_t": t_axis, "_angles": ang}
+
+
+def estimator(fl: Flight, ns: str, b_true, settle_time: float) -> dict | None:
+    st = fl.state.get(ns)
+    if st is None:
+        return None
+    cols = [n for n in st.labels if n.startswith("b_hat")]
+    if not cols:
+        return None
+    b_hat = np.stack([st.col(n) for n in cols], axis=1)
+    truth_cols = [n for n in st.labels if n.startswith("b_true")]
+    if b_true is not None:
+        truth = np.broadcast_to(np.asarray(b_true, float), b_hat.shape)
+        source = "given (--b-true)"
+    elif len(truth_cols) == len(cols):
+        truth = np.stack([st.col(n) for n in truth_cols], axis=1)
+        source = "controller/state b_true columns"
+    else:
+        return {"columns": cols, "truth": None, "final_b_hat": b_hat[-1].tolist(),
+                "_t": st.col("stamp") - fl.t0, "_b_hat": b_hat, "_truth": None}
+    err = b_hat - truth
+    t = st.col("t")
+    w = metrics.after(t, settle_time) if t is not None else np.ones(len(err), bool)
+    rms, _ = metrics.rms_max(err[w])
+    return {"columns": cols, "truth": source, "final_b_hat": b_hat[-1].tolist(),
+            "final_error": float(np.linalg.norm(err[-1])), "rms_error_after_settle": rms,
+            "_t": st.col("stamp") - fl.t0, "_b_hat": b_hat, "_truth": truth}
+
+
+def synchronization(fl: Flight, threshold: float) -> dict | None:
+    agents = sorted(ns for ns in fl.odom if ns != "/load")
+    if len(agents) < 2 or not any("sync" in t for t in fl.topics):
+        return None
+    base = fl.odom[agents[0]]
+    pairs, angles = [], []
+    t = base.stamp
+    for i, a in enumerate(agents):
+        for b in agents[i + 1:]:
+            # attitude of b at a's stamps: nearest sample (rotations are not interpolated linearly)
+            ra, rb = fl.odom[a], fl.odom[b]
+            ia = np.clip(np.searchsorted(ra.stamp, t), 0, len(ra.stamp) - 1)
+            ib = np.clip(np.searchsorted(rb.stamp, t), 0, len(rb.stamp) - 1)
+            pairs.append(f"{a}-{b}")
+            angles.append(metrics.relative_angle(ra.R[ia], rb.R[ib]))
+    ang = np.stack(angles, axis=1)
+    return {"pairs": pairs, "threshold_rad": threshold,
+            "time_to_sync_s": metrics.time_to_sync(t - fl.t0, ang, threshold),
+            "final_max_angle_rad": float(ang[-1].max()), "note": "all pairs of agents "
+            "(the neighbour graph is not in the bag)", "_t": t - fl.t0, "_angles": ang}
+
+
+def events(fl: Flight) -> list[dict]:
+    """Everything on the event axis: mode/status changes, abort requests, bridge/failsafe
+    statuses, tracking_lost changes, saturation spans."""
+    off = clock_offset(fl)
+    out = []
+    for e in fl.events:
+        for l, text in zip(e.log, e.text):
+            if e.topic.endswith("controller/abort") and text == "NONE":
+                continue
+            out.append({"t": float(l - off - fl.t0), "topic": e.topic, "text": text})
+    for ns, st in fl.state.items():
+        stamp = st.col("stamp")
+        for name in ("sat_thrust", "sat_tilt"):
+            col = st.col(name)
+            if col is None or stamp is None:
+                continue
+            for a, b in metrics.spans(stamp - fl.t0, col > 0.5):
+                out.append({"t": a, "t_end": b, "topic": f"{ns}/controller/state",
+                            "text": f"{name} saturated"})
+    return sorted(out, key=lambda e: e["t"])
+
+
+def dropped(fl: Flight) -> dict:
+    out = {"recorder": fl.counts, "stream_gaps": {}}
+    for ns, o in fl.odom.items():
+        out["stream_gaps"][f"{ns.rstrip('/')}/odom"] = metrics.gaps(o.stamp)
+    for ns, s in fl.setpoints.items():
+        out["stream_gaps"][f"{ns.rstrip('/')}/setpoint/{s.kind}"] = metrics.gaps(np.unique(s.stamp))
+    return out
+
+
+def summarize(fl: Flight, settle_time: float = 5.0, b_true=None, sync_threshold: float = 0.05):
+    """(summary dict for summary.json, private arrays for the plots)."""
+    s = {"bag": str(fl.path), "topics": {t: {"type": ty, "count": n}
+                                          for t, (ty, n) in sorted(fl.topics.items())},
+         "time_origin_stamp_s": fl.t0, "clock_offset_s": clock_offset(fl),
+         "lacks": list(fl.lacks), "vehicles": {}}
+    arrays = {"vehicles": {}}
+    for ns in sorted(set(fl.state) | set(fl.setpoints) | {n for n in fl.odom if n != "/load"}):
+        v, a = {}, {}
+        tr = tracking(fl, ns, settle_time)
+        start = math.nan
+        if tr is not None and tr.get("available"):
+            start = tr["_track_start"]
+            a["tracking"] = {k: tr.pop(k) for k in [k for k in tr if k.startswith("_")]}
+        v["tracking_error"] = tr if tr is not None else {
+            "available": False, "why": "controller/state with ref_x, ref_y, ref_z, yaw_ref and "
+            "stamp is not in the bag"}
+        cb = cable(fl, ns, start, settle_time)
+        if cb is not None:
+            a["cable"] = {"t": cb.pop("_t"), "angles": cb.pop("_angles")}
+        v["cable_angles"] = cb
+        es = estimator(fl, ns, b_true, settle_time)
+        if es is not None:
+            a["estimator"] = {k[1:]: es.pop(k) for k in ("_t", "_b_hat", "_truth")}
+        v["estimator"] = es
+        sp = fl.setpoints.get(ns)
+        if sp is not None:
+            lat = metrics.latency(sp.log, sp.stamp)
+            mismatch = abs(lat["median_s"]) > CLOCK_MISMATCH_S
+            v["setpoints"] = {"kind": sp.kind, **metrics.rate(sp.log),
+                              "latency": None if mismatch else lat,
+                              "latency_note": ("recorder clock and stamps differ: not "
+                                               "measurable from this bag") if mismatch else
+                              "setpoint receive time - odometry stamp it carries"}
+        s["vehicles"][ns] = v
+        arrays["vehicles"][ns] = a
+    sy = synchronization(fl, sync_threshold)
+    if sy is not None:
+        arrays["sync"] = {"t": sy.pop("_t"), "angles": sy.pop("_angles"), "pairs": sy["pairs"]}
+    s["synchronization"] = sy
+    s["events"] = events(fl)
+    s["dropped"] = dropped(fl)
+    return _clean(s), arrays
+
+
+def markdown(s: dict) -> str:
+    """summary.md: the same numbers for a person."""
+    L = [f"# Flight report: `{s['bag']}`", ""]
+
+    def f(x, unit="", scale=1.0, nd=4):
+        return "n/a" if x is None else f"{x * scale:.{nd}g}{unit}"
+    for ns, v in s["vehicles"].items():
+        L += [f"## {ns}", ""]
+        tr = v["tracking_error"]
+        if tr.get("available"):
+            L.append(f"* tracking error ({tr['tracked_body']}, TRACKING rows with t >= "
+                     f"{tr['settle_time_s']:g} s, {tr['samples']} samples): RMS "
+                     f"{f(tr['rms_m'], ' mm', 1e3)}, max {f(tr['max_m'], ' mm', 1e3)}")
+        else:
+            L.append(f"* tracking error: not available ({tr.get('why')})")
+        cb = v["cable_angles"]
+        if cb:
+            L.append(f"* cable angle std from {cb['from_s']:.1f} s: x {f(cb['std_x_deg'], ' deg')}, "
+                     f"y {f(cb['std_y_deg'], ' deg')} (max total {f(cb['max_total_deg'], ' deg')})")
+        es = v["estimator"]
+        if es:
+            if es.get("truth"):
+                L.append(f"* estimator: final b_hat {es['final_b_hat']}, final error "
+                         f"{f(es['final_error'], ' N')}, RMS after settling "
+                         f"{f(es['rms_error_after_settle'], ' N')} (truth: {es['truth']})")
+            else:
+                L.append(f"* estimator: final b_hat {es['final_b_hat']} (truth unknown)")
+        sp = v.get("setpoints")
+        if sp:
+            lat = sp["latency"]
+            L.append(f"* setpoints ({sp['kind']}): {sp['count']} at {f(sp['rate_hz'], ' Hz')}, "
+                     f"interval p99 {f(sp['interval_p99_s'], ' ms', 1e3)}; latency "
+                     + (f"median {f(lat['median_s'], ' ms', 1e3)}, p99 {f(lat['p99_s'], ' ms', 1e3)}, "
+                        f"max {f(lat['max_s'], ' ms', 1e3)}" if lat else sp["latency_note"]))
+        L.append("")
+    sy = s["synchronization"]
+    if sy:
+        L += ["## Synchronization", "", f"* time to synchronization (all pair angles < "
+              f"{sy['threshold_rad']:g} rad): {f(sy['time_to_sync_s'], ' s')}", ""]
+    L += ["## Dropped messages", ""]
+    rec = s["dropped"]["recorder"]
+    if rec:
+        for t, c in rec.items():
+            L.append(f"* `{t}`: received {c['received']}, written {c['written']}, lost "
+                     f"{c['write_failed'] + c['dds_lost']}" + ("" if c["subscribed"] else
+                                                              " (never published)"))
+    else:
+        L.append("* recorder counts: not in the bag")
+    for t, g in s["dropped"]["stream_gaps"].items():
+        L.append(f"* `{t}` stamp gaps: {g['gaps']} (about {g['missing']} messages missing, "
+                 f"longest {f(g['longest_s'], ' s')})")
+    L += ["", "## Events", ""]
+    L += [f"* {e['t']:.3f} s `{e['topic']}`: {e['text']}" for e in s["events"]] or ["* none"]
+    if s["lacks"]:
+        L += ["", "## Not in the bag", ""] + [f"* {x}" for x in s["lacks"]]
+    return "\n".join(L) + "\n"
