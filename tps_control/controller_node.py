@@ -11,16 +11,15 @@ Exit codes: 0 after SIGINT/SIGTERM, 2 invalid or missing parameter (the message 
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import time
 from typing import List, Optional
 
+from .node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
 from .node_config import (BOOL, COMMON_PARAMS, DOUBLE, DOUBLE_ARRAY, DOUBLE_OR_ARRAY, INT, STRING,
                           REQUIRED, STRING_ARRAY, TRAJECTORY_PARAMS, ConfigError, load_config)
 
 NODE_NAME = "tps_controller"
-EXIT_OK, EXIT_BAD_PARAMETER = 0, 2
 DIAGNOSTICS_PERIOD_S = 1.0
 
 
@@ -322,55 +321,10 @@ def make_node_class():
     return ControllerNode, rclpy
 
 
-class _Signals:
-    """SIGINT/SIGTERM -> a counter polled by the spin loop."""
-
-    def __init__(self):
-        self.count = 0
-        self._old = {}
-
-    def _handler(self, signum, frame):
-        self.count += 1
-
-    def install(self):
-        for s in (signal.SIGINT, signal.SIGTERM):
-            self._old[s] = signal.signal(s, self._handler)
-
-    def restore(self):
-        for s, h in self._old.items():
-            signal.signal(s, h)
-
-
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``tps_controller``; takes the usual ``--ros-args ...``."""
-    ControllerNode, rclpy = make_node_class()
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    sig = _Signals()
-    sig.install()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = executor = None
-    try:
-        try:
-            node = ControllerNode()
-        except ConfigError as err:
-            print(f"{NODE_NAME}: invalid {err}", file=sys.stderr, flush=True)
-            rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid {err}")
-            return EXIT_BAD_PARAMETER
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while sig.count == 0:
-            executor.spin_once(timeout_sec=0.05)
-        return EXIT_OK
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        sig.restore()
+    ControllerNode, _ = make_node_class()
+    return run_node(NODE_NAME, ControllerNode, (ConfigError,), args)
 
 
 if __name__ == "__main__":

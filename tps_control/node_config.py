@@ -39,7 +39,7 @@ class ConfigError(ValueError):
     """An invalid or missing parameter; ``name`` is the parameter, the message starts with it."""
 
     def __init__(self, name: str, reason: str):
-        super().__init__(f"parameter '{name}': {reason}")
+        super().__init__(f"invalid parameter '{name}': {reason}")
         self.name = name
         self.reason = reason
 

@@ -30,12 +30,12 @@ from __future__ import annotations
 import math
 import queue
 import re
-import signal
 import sys
 from typing import Dict, List, Optional
 
 import numpy as np
 
+from tps_control.node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
 from tps_sim_bridge.mocap.checks import JumpLimits, Reject, StampLimits
 from tps_sim_bridge.mocap.frames import UP_AXES, BodyOffset, WorldTransform
 from tps_sim_bridge.mocap.tracker import (BodyTracker, Estimate, RawPose, State,
@@ -44,8 +44,6 @@ from tps_sim_bridge.mocap.velocity_filter import FilterParams
 
 NODE_NAME = 'mocap_ingest'
 SOURCES = ('topic', 'qualisys', 'libmotioncapture')
-EXIT_OK = 0
-EXIT_BAD_PARAMETER = 2
 OK, WARN, ERROR = 0, 1, 2
 
 
@@ -468,45 +466,10 @@ def _body_status(body: str, t: BodyTracker, now: float, source: str, DiagnosticS
                             values=[KeyValue(key=k, value=v) for k, v in kv])
 
 
-class _Signals:
-    def __init__(self):
-        self.count = 0
-
-    def handler(self, signum, frame):
-        self.count += 1
-
-
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``mocap_ingest``; accepts the usual ``--ros-args ...``."""
-    MocapIngestNode, rclpy = make_node_class()
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    sig = _Signals()
-    old = {s: signal.signal(s, sig.handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = executor = None
-    try:
-        try:
-            node = MocapIngestNode()
-        except BadParameter as e:
-            print(f'{NODE_NAME}: {e}', file=sys.stderr, flush=True)
-            rclpy.logging.get_logger(NODE_NAME).fatal(str(e))
-            return EXIT_BAD_PARAMETER
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while sig.count == 0:
-            executor.spin_once(timeout_sec=0.05)
-        return EXIT_OK
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
+    MocapIngestNode, _ = make_node_class()
+    return run_node(NODE_NAME, MocapIngestNode, (BadParameter,), args)
 
 
 if __name__ == '__main__':

@@ -32,19 +32,18 @@ functions :func:`percentile`, :func:`summarize` and :func:`format_summary`.
 from __future__ import annotations
 
 import math
-import signal
 import statistics
 import sys
 import time
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence
 
+from tps_control.node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, StopSignals, run_node  # noqa: F401
+
 NODE_NAME = 'tps_ping'
 ROLES = ('ping', 'pong')
 
-EXIT_OK = 0
 EXIT_LOST = 1
-EXIT_BAD_PARAMETER = 2
 EXIT_NO_DISCOVERY = 3
 
 
@@ -312,26 +311,7 @@ def make_node_class():
     return PingNode, rclpy
 
 
-class _Signals:
-    """SIGINT/SIGTERM -> counters polled by the spin loop (no work in the handler)."""
-
-    def __init__(self):
-        self.count = 0
-        self._old = {}
-
-    def _handler(self, signum, frame):
-        self.count += 1
-
-    def install(self):
-        for s in (signal.SIGINT, signal.SIGTERM):
-            self._old[s] = signal.signal(s, self._handler)
-
-    def restore(self):
-        for s, h in self._old.items():
-            signal.signal(s, h)
-
-
-def _run_pong(node, executor, sig: _Signals) -> int:
+def _run_pong(node, executor, sig: StopSignals) -> int:
     while sig.count == 0:
         executor.spin_once(timeout_sec=0.05)
     node.get_logger().info(f'pong: echoed {node.echoed} message(s), stopping')
@@ -339,7 +319,7 @@ def _run_pong(node, executor, sig: _Signals) -> int:
     return EXIT_OK
 
 
-def _run_ping(node, executor, sig: _Signals) -> int:
+def _run_ping(node, executor, sig: StopSignals) -> int:
     log = node.get_logger()
     deadline = time.monotonic() + node.discovery_timeout_s
     while not node.matched():
@@ -384,36 +364,12 @@ def _run_ping(node, executor, sig: _Signals) -> int:
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``tps_ping``; accepts the usual ``--ros-args ...``."""
-    PingNode, rclpy = make_node_class()
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
+    PingNode, _ = make_node_class()
 
-    sig = _Signals()
-    sig.install()
-    # our own handlers: rclpy's would shut the context down under our feet mid-summary
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    executor = None
-    try:
-        try:
-            node = PingNode()
-        except BadParameter as e:
-            print(f'{NODE_NAME}: {e}', file=sys.stderr, flush=True)
-            rclpy.logging.get_logger(NODE_NAME).fatal(str(e))
-            return EXIT_BAD_PARAMETER
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        if node.role == 'pong':
-            return _run_pong(node, executor, sig)
-        return _run_ping(node, executor, sig)
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        sig.restore()
+    def body(node, executor, sig):
+        return (_run_pong if node.role == 'pong' else _run_ping)(node, executor, sig)
+
+    return run_node(NODE_NAME, PingNode, (BadParameter,), args, body)
 
 
 if __name__ == '__main__':
