@@ -98,7 +98,7 @@ def test_pymavlink_arm_refusal_takeoff_hover_land(ros_env, console_script):
         wait_msg(m, "HEARTBEAT", lambda h: h.custom_mode == GUIDED, 5)
         assert command(m, 400, 1) == 0
         assert command(m, 22, 0, 0, 0, 0, 0, 0, 1.5) == 0              # take off to 1.5 m
-        lp = wait_msg(m, "LOCAL_POSITION_NED", lambda p: abs(p.z + 1.5) < 0.05 and abs(p.vz) < 0.05, 20)
+        wait_msg(m, "LOCAL_POSITION_NED", lambda p: abs(p.z + 1.5) < 0.05 and abs(p.vz) < 0.05, 20)
         # hover: 3 s of LOCAL_POSITION_NED at the target
         deadline, zs = time.monotonic() + 3.0, []
         while time.monotonic() < deadline:

@@ -9,7 +9,6 @@ what this returns and paces it against the wall clock. World ENU, body FLU, SI.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -514,7 +514,6 @@ class Copter:
             self.auto_armed = False
             self.land_complete = True
             self._yaw_target = heading(self.estimate.R) if self.estimate is not None else None
-            self.outbox.append(("_ARMED", {}))
             return MAV_RESULT_ACCEPTED
         if p1 == 0.0:
             if not self.armed:
