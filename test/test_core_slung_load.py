@@ -178,3 +178,26 @@ def test_bad_parameters_are_named(kwargs):
     bad = next(k for k, v in kwargs.items() if not (v > 0))
     with pytest.raises(ValueError, match=bad):
         SlungLoadParams(**kwargs)
+
+
+def test_state_map_and_its_inverse():
+    """(2.4.15) and (2.4.16) are inverse to each other on the taut set."""
+    from tps_control.slung_load import physical_state, tps_state
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        p, v, P, V, n, w = random_taut_state(rng)
+        t = rng.uniform(0, 20)
+        x = tps_state(t, P, V, p, v, FIG_2_10, PRM.L)
+        z = physical_state(t, *x, FIG_2_10, PRM.L)
+        assert all(np.allclose(a, b, atol=1e-12) for a, b in zip(z, (P, V, p, v)))
+        assert np.allclose(tps_state(t, *z, FIG_2_10, PRM.L)[3], w, atol=1e-12)
+
+
+def test_reference_needing_a_slack_cable_is_refused_before_flight():
+    """A load reference falling 3 m in 0.6 s would need p_z'' < -g: refused at construction."""
+    drop = trajectories.Waypoints([(0, 0, 3), (0, 0, 0)], durations=0.6)
+    with pytest.raises(ControllerDomainError, match="tension"):
+        SlungLoadController(PRM, drop)
+    ok = SlungLoadController(PRM, FIG_2_10)
+    # a 1 m circle at 0.1 rev/s: tension m |g e3 + p''| = m sqrt(g^2 + (r w^2)^2) >= m g
+    assert ok.min_reference_tension == pytest.approx(PRM.m * math.hypot(9.81, (2 * math.pi / 10) ** 2), rel=1e-9)

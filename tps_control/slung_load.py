@@ -80,6 +80,44 @@ def cable_state(P, V, p, v, L: float) -> tuple[np.ndarray, np.ndarray]:
     return n, np.cross(n, V - v) / L
 
 
+def tps_state(t: float, P, V, p, v, trajectory: Trajectory, L: float):
+    """g_xz of (2.4.15): (e, upsilon, n, omega) = (p - p_star, v - p_star', n, omega)."""
+    ref = trajectory.sample(t)
+    n, omega = cable_state(P, V, p, v, L)
+    return p - ref.pos, v - ref.vel, n, omega
+
+
+def physical_state(t: float, e, upsilon, n, omega, trajectory: Trajectory, L: float):
+    """g_zx of (2.4.16), the inverse: (P, V, p, v) with p = e + p_star, P = p + L n,
+    V = v + L S(omega) n."""
+    ref = trajectory.sample(t)
+    p, v = e + ref.pos, upsilon + ref.vel
+    return p + L * n, v + L * np.cross(omega, n), p, v
+
+
+def check_reference(params: SlungLoadParams, trajectory: Trajectory, tps: TPSController,
+                    horizon: float, dt: float = 0.01) -> float:
+    """Reject a load reference the law cannot fly; return its smallest required tension (N).
+
+    Along a perfectly tracked reference the cable carries m |g e3 + p_star''| along
+    n_star = (g e3 + p_star'')/|.| (from p'' = T n - g e3). Section 2.4 needs this tension
+    positive with the load hanging below (n_star_z > 0), and Definition 2.2.4 needs
+    g_z > u_inf; checked on [0, horizon] every dt s.
+    """
+    worst_gz, worst_t, min_tension = math.inf, 0.0, math.inf
+    for t in np.arange(0.0, horizon + dt / 2, dt):
+        g = params.gravity * _E3 + trajectory.sample(t).acc
+        min_tension = min(min_tension, params.m * float(np.linalg.norm(g)))
+        if g[2] < worst_gz:
+            worst_gz, worst_t = float(g[2]), float(t)
+    if not worst_gz > tps.di.u_inf:
+        raise ControllerDomainError(
+            f"the load reference needs g_z = g + p_star_z'' = {worst_gz:.3f} m/s^2 at t = {worst_t:.2f} s: "
+            f"the cable tension would vanish or the law leave its domain (needs > u_inf = {tps.di.u_inf:.3f})"
+        )
+    return min_tension
+
+
 def cable_tension(params: SlungLoadParams, force, n, omega) -> float:
     """(2.4.9) with the restored factor: m/(M+m) (u^T n + M L |omega|^2), N."""
     M, m, L = params.M, params.m, params.L
@@ -94,6 +132,9 @@ def input_map(params: SlungLoadParams, n, omega, T: float, tau) -> np.ndarray:
 
 class SlungLoadController:
     """TPS law steering the load along p_star; default gains and estimator those of 2.4.6.
+
+    The reference is checked at construction (``check_reference``): one that needs a
+    non-positive cable tension raises ControllerDomainError before anything flies.
 
     ``estimator=None`` flies without disturbance estimation (b_hat = 0). ``cable_tolerance``
     (m): a measured |P - p| further than this from L is reported as a ControllerInputError
@@ -111,6 +152,9 @@ class SlungLoadController:
         self._g_e3 = params.gravity * _E3
         self._t_last: float | None = None
         self._y_last = 0.0
+        # one loop of a periodic reference, a minute otherwise (use check_reference for more)
+        horizon = getattr(trajectory, "period", None) or 60.0
+        self.min_reference_tension = check_reference(params, trajectory, self.tps, horizon)
 
     def update(self, t: float, P, V, p, v) -> SlungLoadCommand:
         """Command at time t (s) for quadrotor (P, V) and load (p, v), world ENU."""
