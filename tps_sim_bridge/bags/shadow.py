@@ -12,9 +12,9 @@ the setpoint topic of the output level, ``controller/state`` (its ``t`` and ``st
 which trajectory time and which odometry each tick used) and ``controller/status`` (the
 mode of each segment). Pairing and bookkeeping:
 
-* each controller/state row pairs with the setpoint carrying the same odometry stamp (in
-  order, when several ticks used one odometry); rows or setpoints without a partner (a
-  best-effort message lost by the recorder) are counted, not compared;
+* each controller/state row pairs with the setpoint carrying the same odometry stamp (the
+  one received nearest in time, when several ticks used one odometry); rows or setpoints
+  without a partner (a best-effort message lost by the recorder) are counted, not compared;
 * the supervisor restarts ``t`` at every trajectory change, so a segment starts where ``t``
   decreases; its mode is the n-th ``output=on`` status (one per segment), or the status
   nearest in receive time when the counts differ (then a warning says so);
@@ -196,7 +196,8 @@ def run(bag, params: dict, namespace: str, tolerance: float = 1e-6) -> ShadowRes
         elif rec.topic == state_t:
             states.append((rec.log_ns, m))
         elif rec.topic == sp_t:
-            setpoints.setdefault(io.stamp_ns(m.header.stamp), []).append(setpoint_vector(level, m))
+            setpoints.setdefault(io.stamp_ns(m.header.stamp), []).append(
+                (rec.log_ns, setpoint_vector(level, m)))
         else:
             statuses.append((rec.log_ns, m.data))
     if not states:
@@ -231,7 +232,10 @@ def run(bag, params: dict, namespace: str, tolerance: float = 1e-6) -> ShadowRes
             if not queue:
                 result.unpaired_states += 1
                 continue
-            recorded = np.array(queue.pop(0))
+            # several ticks may have used one odometry: the setpoint published with this
+            # row (same tick) is the one received nearest to it
+            k = min(range(len(queue)), key=lambda i: abs(queue[i][0] - log_ns))
+            recorded = np.array(queue.pop(k)[1])
             samples = {"vehicle": _sample(cfg, cfg.body_frame, odom_t, odom[stamp_ns])}
             if load_t is not None:
                 samples["load"] = _load_sample(cfg, load_t, loads, stamp_ns)
