@@ -55,11 +55,14 @@ def _short(e) -> str:
 
 
 def _mark_events(ax, events):
+    """Events over the data already drawn; the x range stays the data's (events.png has all)."""
+    lim = ax.get_xlim()
     for e in events:
         if "t_end" in e:
             ax.axvspan(e["t"], max(e["t_end"], e["t"] + 1e-3), color="tab:purple", alpha=0.12, lw=0)
         else:
             ax.axvline(e["t"], color=_event_color(e["text"]), lw=0.8, ls="--", alpha=0.8)
+    ax.set_xlim(lim)
 
 
 def _save(fig, out: Path, name: str) -> Path:
@@ -225,7 +228,7 @@ def commands(fl, ns, arrays, summary, out) -> Path | None:
     for ax in (ax1, ax2):
         _mark_events(ax, summary["events"])
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="upper right")
+        ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
     return _save(fig, out, f"commands_{_ns_name(ns)}.png")
 

@@ -3,8 +3,9 @@
 Conventions (also in the README):
 
 * time axis: header stamps (s) minus the first odometry stamp; receive-time-only data
-  (status strings) is put on it with the recorder/stamp clock offset when the two clocks
-  differ by more than 1 s (recorder on wall time, flight on sim time), else as is;
+  (status strings) is put on it as is when recorder and stamps share a clock, else (they
+  differ by more than 1 s: recorder on wall time, flight on sim time) mapped through the
+  odometry's (receive time, stamp) pairs (:func:`log_to_axis`);
 * tracking error: the rows of controller/state in TRACKING segments with trajectory time
   t >= ``settle_time``; error = odometry position (linearly interpolated at the row's
   odometry stamp) minus the recorded reference; the tracked body is the one (vehicle or
@@ -46,6 +47,23 @@ def clock_offset(fl: Flight) -> float:
     lat = [np.median(o.log - o.stamp) for o in fl.odom.values() if len(o.stamp)]
     off = float(np.median(lat)) if lat else 0.0
     return off if abs(off) > CLOCK_MISMATCH_S else 0.0
+
+
+def log_to_axis(fl: Flight, log: np.ndarray) -> np.ndarray:
+    """Receive times -> the plot's time axis (stamp clock - t0). Same clock: log - t0.
+    Different clocks (recorder on wall time, flight on sim time, which may run slower or
+    faster): through the odometry's (receive, stamp) pairs, interpolated, and extended at
+    rate 1 before the first / after the last odometry."""
+    log = np.asarray(log, float)
+    if clock_offset(fl) == 0.0 or not fl.odom:
+        return log - fl.t0
+    o = max(fl.odom.values(), key=lambda x: len(x.stamp))
+    order = np.argsort(o.log, kind="stable")
+    lg, st = o.log[order], np.maximum.accumulate(o.stamp[order])
+    out = np.interp(log, lg, st)
+    out = np.where(log < lg[0], st[0] - (lg[0] - log), out)
+    out = np.where(log > lg[-1], st[-1] + (log - lg[-1]), out)
+    return out - fl.t0
 
 
 def modes(fl: Flight, ns: str):
@@ -168,13 +186,12 @@ def synchronization(fl: Flight, threshold: float) -> dict | None:
 def events(fl: Flight) -> list[dict]:
     """Everything on the event axis: mode/status changes, abort requests, bridge/failsafe
     statuses, tracking_lost changes, saturation spans."""
-    off = clock_offset(fl)
     out = []
     for e in fl.events:
-        for l, text in zip(e.log, e.text):
+        for t, text in zip(log_to_axis(fl, e.log), e.text):
             if e.topic.endswith("controller/abort") and text == "NONE":
                 continue
-            out.append({"t": float(l - off - fl.t0), "topic": e.topic, "text": text})
+            out.append({"t": float(t), "topic": e.topic, "text": text})
     for ns, st in fl.state.items():
         stamp = st.col("stamp")
         for name in ("sat_thrust", "sat_tilt"):
@@ -225,7 +242,9 @@ def summarize(fl: Flight, settle_time: float = 5.0, b_true=None, sync_threshold:
         if sp is not None:
             lat = metrics.latency(sp.log, sp.stamp)
             mismatch = abs(lat["median_s"]) > CLOCK_MISMATCH_S
+            stamp_rate = metrics.rate(np.unique(sp.stamp))["rate_hz"]
             v["setpoints"] = {"kind": sp.kind, **metrics.rate(sp.log),
+                              "rate_hz_stamp_clock": stamp_rate,
                               "latency": None if mismatch else lat,
                               "latency_note": ("recorder clock and stamps differ: not "
                                                "measurable from this bag") if mismatch else
@@ -271,7 +290,8 @@ def markdown(s: dict) -> str:
         sp = v.get("setpoints")
         if sp:
             lat = sp["latency"]
-            L.append(f"* setpoints ({sp['kind']}): {sp['count']} at {f(sp['rate_hz'], ' Hz')}, "
+            L.append(f"* setpoints ({sp['kind']}): {sp['count']} at {f(sp['rate_hz'], ' Hz')} "
+                     f"received ({f(sp['rate_hz_stamp_clock'], ' Hz')} on the stamp clock), "
                      f"interval p99 {f(sp['interval_p99_s'], ' ms', 1e3)}; latency "
                      + (f"median {f(lat['median_s'], ' ms', 1e3)}, p99 {f(lat['p99_s'], ' ms', 1e3)}, "
                         f"max {f(lat['max_s'], ' ms', 1e3)}" if lat else sp["latency_note"]))
