@@ -91,6 +91,7 @@ def make_node_class():
             self.last_setpoint_error = ""
             self.takeoff_alt: Optional[float] = None   # set while a GUIDED take-off is climbing
             self.altitude: Optional[float] = None
+            self.climb_rate = 0.0
             self._attitude = None
             self._setup_io()
 
@@ -168,7 +169,9 @@ def make_node_class():
             self._step(now)
             if self.takeoff_alt is not None:
                 # a SET_ATTITUDE_TARGET would end ArduPilot's take-off: wait until it is done
-                if self.altitude is not None and self.altitude >= 0.9 * self.takeoff_alt or not self.armed:
+                done = (self.altitude is not None and self.altitude >= self.takeoff_alt - 0.05
+                        and abs(self.climb_rate) < 0.3)
+                if done or not self.armed:
                     self.get_logger().info(f"take-off complete at {self.altitude} m: forwarding setpoints")
                     self.takeoff_alt = None
                 else:
@@ -396,7 +399,7 @@ def make_node_class():
             o.header.stamp = self.get_clock().now().to_msg()   # receipt time (no clock sync)
             o.header.frame_id, o.child_frame_id = "world", self.body_frame
             pe = frames_ned.ned_to_enu((m.x, m.y, m.z))
-            self.altitude = float(pe[2])
+            self.altitude, self.climb_rate = float(pe[2]), -float(m.vz)
             o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.position.z = pe.tolist()
             (o.pose.pose.orientation.x, o.pose.pose.orientation.y, o.pose.pose.orientation.z,
              o.pose.pose.orientation.w) = (float(c) for c in q)
