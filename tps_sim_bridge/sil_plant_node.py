@@ -16,12 +16,11 @@ Publishes (names relative to the node namespace unless absolute):
 Sim time starts at ``initial_time_s``; ``real_time_factor`` paces it against the wall
 clock (1 = real time, 2 = twice as fast, 0 = as fast as it can). The stamps are the plant's
 own sim time (it is the /clock source), so use_sim_time does not change them.
-Exit codes: 0 after SIGINT/SIGTERM, 2 invalid parameter, 3 MAVLink port unavailable.
+Exit codes: 0 after SIGINT/SIGTERM, 2 invalid parameter (also: the MAVLink port cannot be bound).
 """
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import time
 from typing import List, Optional
@@ -29,14 +28,15 @@ from typing import List, Optional
 import numpy as np
 
 from tps_control.geometry import rot_to_quat, rot_z
+from tps_control.node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
 from tps_sim_bridge.autopilot.copter import PARAM_SPECS, Copter, CopterConfig
 from tps_sim_bridge.autopilot.inner_loops import ATTITUDE_MODELS, AttitudeRateController, InnerLoopParams, ThrustMap
 from tps_sim_bridge.autopilot.pos_control import PosControlParams
 from tps_sim_bridge.autopilot.telemetry import DEFAULT_RATES_HZ, Telemetry
+from tps_sim_bridge.plant.realism import parse_push
 from tps_sim_bridge.simulated_mocap import MocapConfig, SimulatedMocap, parse_occlusion
 
 NODE_NAME = 'sil_plant'
-EXIT_OK, EXIT_BAD_PARAMETER, EXIT_PORT = 0, 2, 3
 
 
 class BadParameter(Exception):
@@ -66,10 +66,17 @@ _DOUBLES = [
     ('battery.voltage_v', 16.0, 'battery voltage reported (V)', (0.0, 100.0)),
     ('battery.capacity_mah', 5000.0, 'battery capacity (mAh)', (0.0, 1e6)),
     ('battery.hover_current_a', 15.0, 'current at hover thrust (A)', (0.0, 1e4)),
+    ('load.mass', 0.144, "load mass (kg), system 'slung_load'", (1e-4, 100.0)),
+    ('load.cable_length', 0.5, "cable length (m), system 'slung_load'", (0.01, 100.0)),
+    ('realism.motor_time_constant', 0.0, 'first-order motor lag on thrust and torque (s; 0 = none)', (0.0, 1.0)),
+    ('realism.thrust_disturbance', 0.0, 'constant thrust disturbance b along body z (N; may be < 0)', (-100.0, 100.0)),
+    ('realism.wind_drag', 0.0, 'drag coefficient of the vehicle for wind (N s/m; 0 = no wind)', (0.0, 100.0)),
 ]
 _ZERO_OK = {'real_time_factor', 'initial_time_s', 'vehicle.thrust_expo', 'vehicle.initial_yaw',
             'mocap.latency_s', 'mocap.jitter_s', 'mocap.position_noise_m', 'mocap.attitude_noise_rad',
-            'mocap.dropout_prob', 'battery.hover_current_a'}
+            'mocap.dropout_prob', 'battery.hover_current_a', 'realism.motor_time_constant',
+            'realism.thrust_disturbance', 'realism.wind_drag'}
+_SIGNED = {'realism.thrust_disturbance'}
 _INTS = [
     ('physics_rate_hz', 1200, 'fixed physics step rate (Hz)', (1000, 20000)),
     ('autopilot_rate_hz', 400, 'autopilot loop rate; must divide physics_rate_hz (Hz)', (50, 4000)),
@@ -100,6 +107,8 @@ _ARRAYS = [
     ('inner.rate_i', [10.0, 10.0, 2.0], 'rate loop I (1/s^2)'),
     ('inner.rate_d', [0.0, 0.0, 0.0], 'rate loop D (-)'),
     ('inner.rate_max', [6.0, 6.0, 3.0], 'body-rate limits (rad/s)'),
+    ('load.initial_offset', [0.0, 0.0, 0.0], 'load start relative to the vehicle (m, ENU); inside L = slack'),
+    ('realism.wind_mean', [0.0, 0.0, 0.0], 'mean wind velocity (m/s, world ENU)'),
 ]
 
 
@@ -154,7 +163,7 @@ def make_node_class():
             p = {}
             for name, default, desc, rng in _DOUBLES:
                 p[name] = v = self._declare(name, default, T.PARAMETER_DOUBLE, desc, rng)
-                if not math.isfinite(v) or (v <= 0.0 and name not in _ZERO_OK):
+                if not math.isfinite(v) or (v <= 0.0 and name not in _ZERO_OK) or (v < 0.0 and name not in _SIGNED):
                     raise BadParameter(name, f'{v} must be finite and > 0')
             for name, default, desc, rng in _INTS:
                 p[name] = self._declare(name, default, T.PARAMETER_INTEGER, desc, rng)
@@ -169,6 +178,9 @@ def make_node_class():
             p['mocap.occlusions'] = self._declare(
                 'mocap.occlusions', [''], T.PARAMETER_STRING_ARRAY,
                 "occlusion windows 'body t_start t_end' (sim s; body '*' = all)")
+            p['realism.pushes'] = self._declare(
+                'realism.pushes', [''], T.PARAMETER_STRING_ARRAY,
+                "impulses 't body ix iy iz' (sim s, body name, N s world ENU)")
             for k, (default, mtype) in PARAM_SPECS.items():
                 name = f'ardupilot.{k}'
                 p[name] = v = self._declare(name, float(default), T.PARAMETER_DOUBLE,
@@ -193,6 +205,10 @@ def make_node_class():
                 p['mocap.occlusions'] = tuple(parse_occlusion(s) for s in p['mocap.occlusions'] if s.strip())
             except ValueError as e:
                 raise BadParameter('mocap.occlusions', str(e)) from None
+            try:
+                p['realism.pushes'] = tuple(parse_push(s) for s in p['realism.pushes'] if s.strip())
+            except ValueError as e:
+                raise BadParameter('realism.pushes', str(e)) from None
             hover = p['vehicle.mass'] * 9.81 / p['vehicle.thrust_max']
             if hover >= 1.0:
                 raise BadParameter('vehicle.thrust_max', f"{p['vehicle.thrust_max']} N cannot lift "
@@ -202,26 +218,33 @@ def make_node_class():
         def _build_plant(self):
             from tps_sim_bridge.plant.backends import make_backend
             from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
+            from tps_sim_bridge.plant.realism import RealismParams, VehicleRealism, Wind
             from tps_sim_bridge.sil_plant import BatteryModel, SilPlant
             p = self.p
             name = p['vehicle_name']
             pos0 = np.array(p['vehicle.initial_position'], float)
-            if (p['backend'], p['system']) == ('model', 'quadrotor'):
-                prm = QuadrotorPlantParams(mass=p['vehicle.mass'], inertia=np.array(p['vehicle.inertia']),
-                                           thrust_max=p['vehicle.thrust_max'],
-                                           torque_max=np.array(p['vehicle.torque_max']))
-                kwargs = dict(params=prm, state=QuadrotorState(p=pos0, R=rot_z(p['vehicle.initial_yaw'])),
-                              vehicle_name=name, ground_z=0.0)
-            else:   # other backends take their own parameters; the vehicle's name in common
-                kwargs = dict(vehicle_name=name)
+            prm = QuadrotorPlantParams(mass=p['vehicle.mass'], inertia=np.array(p['vehicle.inertia']),
+                                       thrust_max=p['vehicle.thrust_max'],
+                                       torque_max=np.array(p['vehicle.torque_max']))
+            kwargs = dict(params=prm, state=QuadrotorState(p=pos0, R=rot_z(p['vehicle.initial_yaw'])),
+                          vehicle_name=name, ground_z=0.0)
+            if p['system'] == 'slung_load':
+                kwargs.update(load_mass=p['load.mass'], cable_length=p['load.cable_length'],
+                              load_position=pos0 + np.array(p['load.initial_offset'], float))
             try:
                 backend = make_backend(p['backend'], p['system'], **kwargs)
             except (ValueError, TypeError) as e:
                 raise BadParameter('backend', str(e)) from None
-            try:   # start the sim clock at initial_time_s
-                backend.t = p['initial_time_s']
-            except AttributeError:
-                backend.plant.t = p['initial_time_s']   # QuadrotorModel: t is its plant's
+            backend.t = p['initial_time_s']  # start the sim clock there
+            wind = None
+            if p['realism.wind_drag'] > 0.0:
+                wind = Wind(mean=tuple(p['realism.wind_mean']), drag={name: p['realism.wind_drag']})
+            try:
+                backend = VehicleRealism(backend, RealismParams(
+                    motor_time_constant=p['realism.motor_time_constant'],
+                    thrust_disturbance=p['realism.thrust_disturbance'], wind=wind, pushes=p['realism.pushes']))
+            except ValueError as e:
+                raise BadParameter('realism', str(e)) from None
             ap_params = {k: p[f'ardupilot.{k}'] for k in PARAM_SPECS}
             copter = Copter(CopterConfig(sysid=p['mavlink.sysid'], compid=p['mavlink.compid'],
                                          require_external_nav=p['mavlink.require_external_nav'],
@@ -302,44 +325,16 @@ def make_node_class():
     return SilPlantNode, rclpy
 
 
-class _Signals:
-    def __init__(self):
-        self.count = 0
-
-    def handler(self, signum, frame):
-        self.count += 1
-
-
-def main(args: Optional[List[str]] = None) -> int:
-    """Console script ``sil_plant``; accepts the usual ``--ros-args ...``."""
-    SilPlantNode, rclpy = make_node_class()
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    sig = _Signals()
-    old = {s: signal.signal(s, sig.handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = executor = None
+def _run(node, executor, signals) -> int:
+    """The physics loop, paced against the wall clock at real_time_factor; ROS spun at 50 Hz."""
+    plant, rtf = node.plant, node.p['real_time_factor']
+    print(f'{NODE_NAME}: MAVLink TCP {node.p["mavlink.tcp_host"]}:{plant.link.tcp_port} '
+          f'backend={node.p["backend"]}/{node.p["system"]} bodies={plant.mocap.bodies} '
+          f'physics={node.p["physics_rate_hz"]} Hz rtf={rtf}', flush=True)
+    wall0, sim0 = time.monotonic(), plant.t
+    next_spin = wall0
     try:
-        try:
-            node = SilPlantNode()
-        except BadParameter as e:
-            print(f'{NODE_NAME}: {e}', file=sys.stderr, flush=True)
-            return EXIT_BAD_PARAMETER
-        except OSError as e:
-            print(f"{NODE_NAME}: invalid parameter 'mavlink.tcp_port': cannot listen: {e}",
-                  file=sys.stderr, flush=True)
-            return EXIT_PORT
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        plant, rtf = node.plant, node.p['real_time_factor']
-        link = plant.link
-        print(f'{NODE_NAME}: MAVLink TCP {node.p["mavlink.tcp_host"]}:{link.tcp_port} '
-              f'backend={node.p["backend"]}/{node.p["system"]} bodies={plant.mocap.bodies} '
-              f'physics={node.p["physics_rate_hz"]} Hz rtf={rtf}', flush=True)
-        wall0, sim0 = time.monotonic(), plant.t
-        next_spin = wall0
-        while sig.count == 0:
+        while signals.count == 0:
             samples, truths = plant.step()
             node.publish(samples, truths)
             now = time.monotonic()
@@ -351,21 +346,24 @@ def main(args: Optional[List[str]] = None) -> int:
             if now >= next_spin:
                 executor.spin_once(timeout_sec=0.0)
                 next_spin = now + 0.02
-        achieved = (plant.t - sim0) / max(time.monotonic() - wall0, 1e-9)
-        print(f'{NODE_NAME}: stopped at sim t={plant.t:.3f} s, achieved real-time factor {achieved:.3f}',
-              flush=True)
-        return EXIT_OK
     finally:
-        if node is not None and getattr(node, 'plant', None) is not None and node.plant.link is not None:
-            node.plant.link.close()
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
+        plant.link.close()
+    achieved = (plant.t - sim0) / max(time.monotonic() - wall0, 1e-9)
+    print(f'{NODE_NAME}: stopped at sim t={plant.t:.3f} s, achieved real-time factor {achieved:.3f}', flush=True)
+    return EXIT_OK
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Console script ``sil_plant``; accepts the usual ``--ros-args ...``."""
+    SilPlantNode, _ = make_node_class()
+
+    def make():
+        try:
+            return SilPlantNode()
+        except OSError as e:
+            raise BadParameter('mavlink.tcp_port', f'cannot listen: {e}') from None
+
+    return run_node(NODE_NAME, make, (BadParameter,), args, _run)
 
 
 if __name__ == '__main__':

@@ -68,6 +68,10 @@ class QuadrotorModel:
     def t(self) -> float:
         return self.plant.t
 
+    @t.setter
+    def t(self, value: float) -> None:
+        self.plant.t = float(value)
+
     @property
     def on_ground(self) -> bool:
         return self._on_ground

@@ -175,8 +175,23 @@ class RealismParams:
                 raise ValueError(f"pushes must be ScheduledPush entries, got {q!r}")
 
 
+def parse_push(text: str) -> ScheduledPush:
+    """'t body ix iy iz' (s, body name, N s world ENU) -> ScheduledPush; ValueError names the fault."""
+    parts = text.split()
+    if len(parts) != 5:
+        raise ValueError(f"push {text!r}: expected 't body ix iy iz'")
+    try:
+        t, ix, iy, iz = float(parts[0]), float(parts[2]), float(parts[3]), float(parts[4])
+    except ValueError:
+        raise ValueError(f"push {text!r}: t and the impulse must be numbers") from None
+    return ScheduledPush(t, parts[1], (ix, iy, iz))
+
+
 class VehicleRealism:
-    """The realism chain in front of ``backend``; ``step`` like a backend's, on demands."""
+    """The realism chain in front of ``backend``; ``step`` like a backend's, on demands.
+
+    It is itself a PhysicsBackend: state queries go straight to the wrapped backend.
+    """
 
     def __init__(self, backend: PhysicsBackend, params: RealismParams):
         self.backend = backend
@@ -220,6 +235,31 @@ class VehicleRealism:
         self._apply_pushes(dt)
         self.thrust, self.torque = T, tau
         self.backend.step(dt, T, tau)
+
+    @property
+    def t(self) -> float:
+        return self.backend.t
+
+    @t.setter
+    def t(self, value: float) -> None:
+        self.backend.t = value
+
+    @property
+    def on_ground(self) -> bool:
+        return self.backend.on_ground
+
+    @property
+    def vehicle_name(self) -> str:
+        return self.backend.vehicle_name
+
+    def vehicle(self):
+        return self.backend.vehicle()
+
+    def body_poses(self):
+        return self.backend.body_poses()
+
+    def apply_impulse(self, body: str, impulse) -> None:
+        self.backend.apply_impulse(body, impulse)
 
     def _lag(self, dt: float, T: float, tau: np.ndarray):
         """Exact first-order response over the step: end state and the step's mean."""
