@@ -176,40 +176,25 @@ def make_recorder(args):
 def main(argv: Optional[List[str]] = None) -> int:
     """Console script ``bag_record``."""
     from rclpy.utilities import remove_ros_args
-    argv = sys.argv if argv is None else ["bag_record", *argv]
-    args = parse_args(remove_ros_args(argv)[1:])
-    Recorder, rclpy = make_recorder(args)
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
+
+    from tps_control.node_runtime import run_node, spin_until_signalled
 
     from .bags.io import BagError
-    from .bags.ros_shell import StopFlag
 
-    stop = StopFlag().install()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = executor = None
-    try:
+    argv = sys.argv if argv is None else ["bag_record", *argv]
+    args = parse_args(remove_ros_args(argv)[1:])
+    Recorder, _ = make_recorder(args)
+
+    def record(node, executor, signals) -> int:
         try:
-            node = Recorder()
-        except BagError as err:
-            print(f"bag_record: {err}", file=sys.stderr, flush=True)
-            return EXIT_BAD_ARGS
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while stop.count == 0:
-            executor.spin_once(timeout_sec=0.05)
-        print(f"bag_record: {stop.signal}: closing the bag", flush=True)
-        return node.finish()
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
+            spin_until_signalled(node, executor, signals)
+            print("bag_record: stopped: closing the bag", flush=True)
+            return node.finish()
+        finally:
             if not node.writer.closed:  # an exception above: still leave a readable bag
                 node.writer.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        stop.restore()
+
+    return run_node("bag_record", Recorder, (BagError,), argv, record)
 
 
 if __name__ == "__main__":

@@ -105,7 +105,9 @@ def replay_main(args, argv) -> int:
     from rosgraph_msgs.msg import Clock
 
     from .bags import io
-    from .bags.ros_shell import StopFlag, message_class, publisher_qos
+    from tps_control.node_runtime import StopSignals
+
+    from .bags.ros_shell import message_class, publisher_qos
 
     try:
         reader = io.open_reader(args.bag)
@@ -123,7 +125,8 @@ def replay_main(args, argv) -> int:
         print(f"bag_replay: {err}", file=sys.stderr, flush=True)
         return EXIT_BAD_ARGS
 
-    stop = StopFlag().install()
+    stop = StopSignals()
+    stop.install()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = Node("bag_replay")
     try:

@@ -2,14 +2,14 @@
 
 * message classes from type names ('nav_msgs/msg/Odometry');
 * QoS between rclpy profiles, the rosbags records stored in the metadata, and the rule
-  that picks a subscription QoS compatible with every publisher seen;
-* SIGINT/SIGTERM as a flag polled by the spin loops (the bag must be closed by us, not by
-  rclpy's default handler raising in the middle of a write).
+  that picks a subscription QoS compatible with every publisher seen.
+
+Signals and the spin loop come from tps_control.node_runtime (the bag must be closed by
+us, not by rclpy's default handler raising in the middle of a write).
 """
 from __future__ import annotations
 
 import importlib
-import signal
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -65,25 +65,3 @@ def publisher_qos(offered: list) -> QoSProfile:
                       else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
                       else DurabilityPolicy.VOLATILE)
-
-
-class StopFlag:
-    """SIGINT/SIGTERM -> ``count`` (polled); ``restore()`` puts the old handlers back."""
-
-    def __init__(self):
-        self.count = 0
-        self.signal = None
-        self._old = {}
-
-    def _handler(self, signum, frame):
-        self.count += 1
-        self.signal = signal.Signals(signum).name
-
-    def install(self):
-        for s in (signal.SIGINT, signal.SIGTERM):
-            self._old[s] = signal.signal(s, self._handler)
-        return self
-
-    def restore(self):
-        for s, h in self._old.items():
-            signal.signal(s, h)
