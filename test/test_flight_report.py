@@ -129,3 +129,36 @@ def test_metric_functions_on_known_truth():
     assert metrics.spans(np.arange(6.0), [0, 1, 1, 0, 1, 1]) == [(1.0, 2.0), (4.0, 5.0)]
     rms, mx = metrics.rms_max(np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]]))
     assert (rms, mx) == (pytest.approx(math.sqrt(12.5)), 5.0)
+
+
+def test_synchronization_of_two_agents(tmp_path, console_script):
+    """uav2's attitude differs from uav1's by 0.5 e^-t rad about z: synchronized (< 0.05 rad)
+    from t = ln 10 = 2.303 s on."""
+    T = io.typestore().types
+    bag = tmp_path / 'sync'
+    with io.BagWriter(bag) as w:
+        for ns in ('/uav1', '/uav2'):
+            w.add_topic(f'{ns}/odom', 'nav_msgs/msg/Odometry')
+        w.add_topic('/uav1/sync/neighbours', 'std_msgs/msg/String')
+        w.write_msg('/uav1/sync/neighbours', 1, T['std_msgs/msg/String']('uav2'))
+        for k in range(500):
+            t = k / 100.0
+            for ns, yaw in (('/uav1', 0.1), ('/uav2', 0.1 + 0.5 * math.exp(-t))):
+                q = T['geometry_msgs/msg/Quaternion'](0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+                m = T['nav_msgs/msg/Odometry'](
+                    T['std_msgs/msg/Header'](T['builtin_interfaces/msg/Time'](*divmod(k * 10_000_000, 10**9)),
+                                             'world'),
+                    f'{ns[1:]}/base_link',
+                    T['geometry_msgs/msg/PoseWithCovariance'](T['geometry_msgs/msg/Pose'](
+                        T['geometry_msgs/msg/Point'](float(ns == '/uav2'), 0.0, 1.0), q), np.zeros(36)),
+                    T['geometry_msgs/msg/TwistWithCovariance'](T['geometry_msgs/msg/Twist'](
+                        T['geometry_msgs/msg/Vector3'](0.0, 0.0, 0.0),
+                        T['geometry_msgs/msg/Vector3'](0.0, 0.0, 0.0)), np.zeros(36)))
+                w.write_msg(f'{ns}/odom', k * 10_000_000 + 1, m)
+    r = Proc([console_script('flight_report'), bag, '--out', tmp_path / 'o'], env=None).wait(60)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / 'o' / 'summary.json').read_text())
+    sy = s['synchronization']
+    assert sy['pairs'] == ['/uav1-/uav2']
+    assert sy['time_to_sync_s'] == pytest.approx(math.log(10.0), abs=0.011)   # 100 Hz samples
+    assert 'sync_angles.png' in s['plots']

@@ -65,6 +65,18 @@ def _mark_events(ax, events):
     ax.set_xlim(lim)
 
 
+def _finish(fig, ax, events, ylabel: str, title: str, out: Path, name: str) -> Path:
+    """Events, labels, grid, legend, save: the tail of every single-axes time plot."""
+    _mark_events(ax, events)
+    ax.set_xlabel("time since first odometry (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, out, name)
+
+
 def _save(fig, out: Path, name: str) -> Path:
     path = out / name
     fig.savefig(path, dpi=DPI)
@@ -159,14 +171,9 @@ def cable_angles(fl, ns, arrays, summary, out) -> Path | None:
     ax.plot(tg, deg[:, 1], lw=1.0, label=f"swing y (std {cb['std_y_deg']:.2f} deg)")
     ax.plot(tg, deg[:, 2], "k", lw=0.8, alpha=0.6, label="from vertical")
     ax.axvline(cb["from_s"], color="k", lw=0.8, ls=":")
-    _mark_events(ax, summary["events"])
-    ax.set_xlabel("time since first odometry (s)")
-    ax.set_ylabel("cable angle (deg)")
-    ax.set_title(f"{ns}: cable angles (load relative to vehicle; std from {cb['from_s']:.1f} s, dotted)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return _save(fig, out, f"cable_angles_{_ns_name(ns)}.png")
+    return _finish(fig, ax, summary["events"], "cable angle (deg)",
+                   f"{ns}: cable angles (load relative to vehicle; std from {cb['from_s']:.1f} s, "
+                   "dotted)", out, f"cable_angles_{_ns_name(ns)}.png")
 
 
 def estimator(fl, ns, arrays, summary, out) -> Path | None:
@@ -180,14 +187,9 @@ def estimator(fl, ns, arrays, summary, out) -> Path | None:
         if a["truth"] is not None:
             ax.plot(a["t"], a["truth"][:, j], ls="--", color=line.get_color(), lw=1.0,
                     label=f"{name.replace('b_hat', 'b')} truth")
-    _mark_events(ax, summary["events"])
-    ax.set_xlabel("time since first odometry (s)")
-    ax.set_ylabel("thrust disturbance (N)")
-    ax.set_title(f"{ns}: disturbance estimate" + ("" if a["truth"] is not None else " (truth unknown)"))
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return _save(fig, out, f"estimator_{_ns_name(ns)}.png")
+    title = f"{ns}: disturbance estimate" + ("" if a["truth"] is not None else " (truth unknown)")
+    return _finish(fig, ax, summary["events"], "thrust disturbance (N)", title, out,
+                   f"estimator_{_ns_name(ns)}.png")
 
 
 def commands(fl, ns, arrays, summary, out) -> Path | None:
@@ -275,13 +277,8 @@ def sync_angles(fl, arrays, summary, out) -> Path | None:
     ax.axhline(math.degrees(sy["threshold_rad"]), color="k", ls=":", lw=0.8)
     if sy["time_to_sync_s"] is not None:
         ax.axvline(sy["time_to_sync_s"], color="tab:green", lw=1.0, ls="--")
-    ax.set_xlabel("time since first odometry (s)")
-    ax.set_ylabel("relative attitude (deg)")
-    ax.set_title("attitude disagreement between agents (dotted: threshold, dashed: synchronized)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return _save(fig, out, "sync_angles.png")
+    return _finish(fig, ax, [], "relative attitude (deg)", "attitude disagreement between "
+                   "agents (dotted: threshold, dashed: synchronized)", out, "sync_angles.png")
 
 
 def write_all(fl: Flight, arrays: dict, summary: dict, out: Path) -> tuple[list, list]:
