@@ -2,7 +2,10 @@
 tps_controller) as separate processes talking ROS 2 and real MAVLink over UDP on loopback,
 and an in-process rclpy client (own Context on the test's domain id) that calls services and
 watches topics."""
+import math
+import select
 import socket
+import threading
 import time
 
 from ros_helpers import REPO, Proc
@@ -90,6 +93,7 @@ class Client:
         self.armed = self.mode = None
         self.failsafe = []
         self.truth = []       # (t, x, y, z) of the plant's ground truth
+        self.tilt = None      # latest ground-truth tilt (rad)
         self.diag = {}
         self.node.create_subscription(Bool, 'mavlink/armed', lambda m: setattr(self, 'armed', m.data), latched)
         self.node.create_subscription(String, 'mavlink/mode', lambda m: setattr(self, 'mode', m.data), latched)
@@ -98,8 +102,10 @@ class Client:
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
 
     def _on_truth(self, m):
-        p = m.pose.pose.position
+        p, q = m.pose.pose.position, m.pose.pose.orientation
         self.truth.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, p.x, p.y, p.z))
+        # tilt: angle between body z and world z, from the quaternion (x, y, z, w)
+        self.tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (q.x * q.x + q.y * q.y))))
 
     def _on_diag(self, m):
         for st in m.status:
@@ -140,3 +146,48 @@ class Client:
         self.ex.shutdown()
         self.node.destroy_node()
         self.rclpy.shutdown(context=self.ctx)
+
+
+class UdpRelay:
+    """A UDP hop between the plant (sends to ``listen_port``) and the bridge (``udpin`` on
+    ``bridge_port``) that can drop everything in both directions: a cut radio link."""
+
+    def __init__(self, listen_port: int, bridge_port: int):
+        self.a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # plant side
+        self.a.bind(('127.0.0.1', listen_port))
+        self.b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # bridge side
+        self.b.bind(('127.0.0.1', 0))
+        self.bridge = ('127.0.0.1', bridge_port)
+        self.plant = None
+        self.cut = False
+        self.dropped = 0
+        self._stop = False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        while not self._stop:
+            try:
+                ready, _, _ = select.select([self.a, self.b], [], [], 0.05)
+            except (OSError, ValueError):
+                return
+            for src in ready:
+                try:
+                    data, addr = src.recvfrom(65536)
+                except OSError:
+                    continue
+                if src is self.a:
+                    self.plant = addr
+                if self.cut:
+                    self.dropped += 1
+                    continue
+                if src is self.a:
+                    self.b.sendto(data, self.bridge)
+                elif self.plant is not None:
+                    self.a.sendto(data, self.plant)
+
+    def close(self):
+        self._stop = True
+        self.thread.join(2)
+        self.a.close()
+        self.b.close()

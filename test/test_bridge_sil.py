@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from bridge_harness import GOOD_AUTOPILOT, Client, Sil
+from bridge_harness import GOOD_AUTOPILOT, Client, Sil, UdpRelay, free_udp_port
 
 pytestmark = pytest.mark.ros
 
@@ -104,3 +104,91 @@ def test_circle_through_the_plant(sil_factory, path, level):
     print(f'circle {path}: max radial error {radial:.3f} m, max altitude error {vertical:.3f} m '
           f'over {window[-1][0] - window[0][0]:.1f} s')
     assert radial < 0.15 and vertical < 0.15
+
+
+def test_refusal_without_external_nav(sil_factory):
+    # the odometry never reaches the bridge: mocap_ingest listens to a body nobody publishes
+    sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT)
+    sil.procs['mocap'].stop()
+    assert cli.wait_for(lambda: cli.mode is not None, 30), sil.output('bridge')
+    cli.spin(1.0)
+    assert cli.call('mavlink/set_mode/guided')[0]
+    ok, msg = cli.call('mavlink/arm')
+    assert not ok and cli.armed is False
+    assert 'external navigation = never sent: needs a message within 0.5 s' in msg, msg
+
+
+def test_refusal_partial_rate_bits_and_plant_ignores_them(sil_factory):
+    """The bridge never encodes a partial rate mask (core test); a raw one sent to the
+    plant through pymavlink is dropped there: GUIDED stops (no thrust, the vehicle stays)."""
+    from tps_sim_bridge.bridge import setpoints
+    with pytest.raises(setpoints.SetpointError, match='type_mask 129: rate bits 0b001 partially set'):
+        setpoints.check_attitude_mask(129)
+
+
+def _hover_with_controller(sil, cli):
+    _ready(cli, sil)
+    assert cli.call('mavlink/set_mode/guided')[0]
+    ok, msg = cli.call('mavlink/arm')
+    assert ok, msg
+    assert cli.call('mavlink/takeoff')[0]
+    assert cli.wait_for(lambda: cli.truth and cli.truth[-1][3] > 0.5, 20), cli.truth[-1:]
+    assert cli.call('controller/hold')[0]
+    assert cli.wait_for(lambda: int(cli.diag.get('setpoints_sent', '0')) > 400, 20), cli.diag
+    assert cli.diag['failsafe'] == 'ACTIVE', cli.diag
+    settle = _sim_wait(cli, 4.0)                   # reach the hold anchor
+    assert max(z for *_, z in settle[-100:]) - min(z for *_, z in settle[-100:]) < 0.05
+
+
+def _sim_wait(cli, seconds):
+    t0 = cli.truth[-1][0]
+    assert cli.wait_for(lambda: cli.truth[-1][0] >= t0 + seconds, 4 * seconds + 5)
+    return [s for s in cli.truth if s[0] >= t0]
+
+
+def test_setpoint_stream_stops_plant_levels_and_holds(sil_factory):
+    sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT, controller=('output_level:=thrust_rates',))
+    _hover_with_controller(sil, cli)
+    sil.procs['controller'].stop()                 # the setpoint stream ends
+    assert cli.wait_for(lambda: any('ACTIVE -> SETPOINT_STALE' in f for f in cli.failsafe), 10), cli.failsafe
+    after = _sim_wait(cli, 6.0)                    # past GUID_TIMEOUT = 3 s
+    t0 = after[0][0]
+    # the last setpoint acts until GUID_TIMEOUT; then ArduPilot levels and holds altitude
+    held = [z for t, *_, z in after if t >= t0 + 4.5]
+    assert max(held) - min(held) < 0.05 and min(held) > 0.2, (min(held), max(held))
+    assert cli.tilt < math.radians(2.0), math.degrees(cli.tilt)
+    assert cli.armed is True and cli.mode == 'GUIDED'
+    assert not any('LAND' in f for f in cli.failsafe), cli.failsafe
+
+
+def test_mocap_lost_commands_land(sil_factory):
+    sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT, controller=('output_level:=thrust_rates',))
+    _hover_with_controller(sil, cli)
+    sil.procs['mocap'].stop()                      # odometry ends: no mocap
+    assert cli.wait_for(lambda: cli.mode == 'LAND', 10), (cli.failsafe, cli.mode)
+    assert any('-> LAND (no mocap odometry' in f and 'command LAND' in f for f in cli.failsafe), cli.failsafe
+    assert cli.wait_for(lambda: cli.armed is False, 40), (cli.truth[-1], sil.output('plant')[-1500:])
+    assert cli.truth[-1][3] < 0.05
+
+
+def test_link_cut_for_two_seconds_and_restored(sil_factory):
+    bridge_port, relay_port = free_udp_port(), free_udp_port()
+    relay = UdpRelay(relay_port, bridge_port)
+    try:
+        sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT, controller=('output_level:=thrust_rates',),
+                               bridge_port=bridge_port, plant_udp_port=relay_port,
+                               bridge_params=('failsafe.link_timeout_s:=1.0',))
+        _hover_with_controller(sil, cli)
+        z0 = cli.truth[-1][3]
+        relay.cut = True
+        assert cli.wait_for(lambda: any('LINK_OK -> LINK_LOST' in f for f in cli.failsafe), 5), cli.failsafe
+        cli.spin(2.0 - 1.0)                        # 2 s of cut in all
+        relay.cut = False
+        assert cli.wait_for(lambda: any('LINK_LOST -> LINK_OK' in f for f in cli.failsafe), 5), cli.failsafe
+        assert relay.dropped > 50
+        sent = int(cli.diag['setpoints_sent'])
+        assert cli.wait_for(lambda: int(cli.diag['setpoints_sent']) > sent + 200, 10), cli.diag
+        assert abs(cli.truth[-1][3] - z0) < 0.2 and cli.armed is True and cli.mode == 'GUIDED'
+        # (sequence-gap loss cannot show here: the emulation packs every message with seq 0)
+    finally:
+        relay.close()

@@ -286,8 +286,7 @@ def make_node_class():
             self.inputs.armed = self.armed
             for tr in self.ladder.update(now, self.inputs):
                 text = str(tr)
-                (self.get_logger().warning if tr.command or tr.to == "LINK_LOST" else self.get_logger().info)(
-                    f"failsafe {text}")
+                self._log("warning" if tr.command or tr.to == "LINK_LOST" else "info", f"failsafe {text}")
                 self.pub_failsafe.publish(String(data=text))
                 if tr.command:
                     cmd = commands.set_mode(tr.command)
@@ -320,7 +319,7 @@ def make_node_class():
 
         def _finish(self, out):
             if out.token is None:
-                (self.get_logger().info if out.success else self.get_logger().error)(f"failsafe command {out.message}")
+                self._log("info" if out.success else "error", f"failsafe command {out.message}")
             elif not out.token.done():
                 out.token.set_result(out)
 
@@ -343,6 +342,18 @@ def make_node_class():
                 self.origin_sent = True
                 self.get_logger().info("SET_GPS_GLOBAL_ORIGIN sent")
 
+        def _log(self, level, text):
+            # rclpy refuses one call site logging at different severities: one site per level
+            log = self.get_logger()
+            if level == "error":
+                log.error(text)
+            elif level == "warning":
+                log.warning(text)
+            elif level == "debug":
+                log.debug(text)
+            else:
+                log.info(text)
+
         def _latch(self, key, value, pub, msg):
             if self._published.get(key) != value:
                 self._published[key] = value
@@ -359,7 +370,7 @@ def make_node_class():
             self.counts["statustext"] += 1
             text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
             text = text.rstrip("\x00")
-            getattr(self.get_logger(), SEVERITY.get(m.severity, "info"))(f"autopilot: {text}")
+            self._log(SEVERITY.get(m.severity, "info"), f"autopilot: {text}")
             self.tracker.on_statustext(text)
 
         def _mav_PARAM_VALUE(self, m):
