@@ -118,12 +118,24 @@ def test_refusal_without_external_nav(sil_factory):
     assert 'external navigation = never sent: needs a message within 0.5 s' in msg, msg
 
 
-def test_refusal_partial_rate_bits_and_plant_ignores_them(sil_factory):
-    """The bridge never encodes a partial rate mask (core test); a raw one sent to the
-    plant through pymavlink is dropped there: GUIDED stops (no thrust, the vehicle stays)."""
+def test_refusal_partial_rate_bits_bridge_and_plant(sil_factory):
+    """The bridge refuses to encode a partial rate mask; one sent raw to the plant (a second
+    pymavlink client on its TCP port) makes it stop GUIDED with the reason in its log."""
+    import re
+    from pymavlink import mavutil
     from tps_sim_bridge.bridge import setpoints
     with pytest.raises(setpoints.SetpointError, match='type_mask 129: rate bits 0b001 partially set'):
         setpoints.check_attitude_mask(129)
+    sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT)
+    _ready(cli, sil)
+    assert cli.call('mavlink/set_mode/guided')[0]
+    port = int(re.search(r'MAVLink TCP 127.0.0.1:(\d+)', sil.output('plant')).group(1))
+    raw = mavutil.mavlink_connection(f'tcp:127.0.0.1:{port}', source_system=255, source_component=190)
+    try:
+        raw.mav.set_attitude_target_send(0, 1, 1, 129, [1, 0, 0, 0], 0.1, 0.0, 0.0, 0.5)
+        assert sil.procs['plant'].wait_for_text('body-rate ignore bits mixed', 10), sil.output('plant')
+    finally:
+        raw.close()
 
 
 def _hover_with_controller(sil, cli):
