@@ -1,0 +1,59 @@
+# SITL: thesis 2.5.7 circle experiment (Fig 2.17) with the saturated law with integral
+# action ((2.5.10)-(2.5.11)): IRIS+ with a 0.145 kg block on a 0.9 m cable; the LOAD flies a
+# 1.04 m circle at 0.1 rev/s around (0, 0, 0.5). The emulated ArduCopter's attitude loop is
+# the delay Theorem 2.5.3 is about.
+#   tps_sitl run config/scenarios/load_circle.yaml
+description: 2.5.7 load circle, saturated law
+vehicle: uav1
+real_time_factor: 2.0
+nodes:
+  plant:
+    executable: sil_plant
+    params_file: config/sil_plant_quadrotor.yaml
+    parameters:
+      backend: model
+      system: slung_load
+      load.mass: 0.145
+      load.cable_length: 0.9
+      ardupilot.GUID_OPTIONS: 8.0
+      ardupilot.ATC_ANGLE_BOOST: 0.0
+  mocap:
+    executable: mocap_ingest
+    params_file: config/mocap_ingest.yaml
+    parameters:
+      bodies: [uav1, load]
+      output_namespaces: [uav1, load]
+  controller:
+    executable: tps_controller
+    params_file: config/controller_slung_load_saturated.yaml
+    namespace: /uav1
+  bridge:
+    executable: mavlink_bridge
+    params_file: config/mavlink_bridge.yaml
+    namespace: /uav1
+    parameters:
+      setpoint_path: attitude
+      extnav.message: both
+      thrust.max_thrust_n: 28.29
+mission:
+  - {step: wait_heartbeat, timeout_s: 60}
+  - {step: wait_external_nav, timeout_s: 30}
+  - {step: arm, timeout_s: 20}
+  # the load hangs 0.9 m below: hold once it is off the ground (vehicle above 1.2 m)
+  - {step: takeoff, z: 1.4, hold_above_m: 1.2, timeout_s: 30}
+  - {step: start_trajectory}
+  - {step: fly, duration_s: 40}
+  - {step: land, timeout_s: 40}
+  - {step: disarm, timeout_s: 40}
+record:
+  topics: [/uav1/odom, /load/odom, /uav1/setpoint/force, /uav1/controller/state,
+           /uav1/controller/status, /uav1/controller/abort, /uav1/tracking_lost, /load/tracking_lost,
+           /uav1/mavlink/failsafe, /uav1/mavlink/mode, /uav1/mavlink/armed, /uav1/ground_truth,
+           /load/ground_truth]
+report:
+  settle_time_s: 20.0
+pass_criteria:
+  - mission.completed == true
+  - vehicles./uav1.tracking_error.rms_m < 0.15
+  - vehicles./uav1.cable_angles.std_max_deg < 5.0
+  - run.recorder_exit_code == 0

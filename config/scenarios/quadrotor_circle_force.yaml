@@ -1,0 +1,56 @@
+# SITL: the thesis quadrotor circle (1 m radius, 10 s period, 1 m altitude; Section 2.3 and
+# Fig 2.8's reference) flown by tps_controller at the FORCE level: the bridge turns the
+# desired world force into a SET_ATTITUDE_TARGET (attitude + thrust) for the emulated
+# ArduCopter, whose attitude/rate loops, MAVLink link and the simulated mocap (0.5 mm noise,
+# 5 ms latency) are in the loop.
+#   tps_sitl run config/scenarios/quadrotor_circle_force.yaml
+description: quadrotor circle, force level -> attitude + thrust setpoints
+vehicle: uav1
+real_time_factor: 2.0
+nodes:
+  plant:
+    executable: sil_plant
+    params_file: config/sil_plant_quadrotor.yaml
+    parameters:
+      backend: model
+      system: quadrotor
+      ardupilot.GUID_OPTIONS: 8.0      # bit 3: SET_ATTITUDE_TARGET thrust is thrust
+      ardupilot.ATC_ANGLE_BOOST: 0.0   # the controller's thrust is already the full force
+  mocap:
+    executable: mocap_ingest
+    params_file: config/mocap_ingest.yaml
+  controller:
+    executable: tps_controller
+    params_file: config/controller_quadrotor.yaml
+    namespace: /uav1
+    parameters:
+      output_level: force
+  bridge:
+    executable: mavlink_bridge
+    params_file: config/mavlink_bridge.yaml
+    namespace: /uav1
+    parameters:
+      setpoint_path: attitude
+      extnav.message: both
+      thrust.max_thrust_n: 28.29       # = the plant's vehicle.thrust_max
+mission:
+  - {step: wait_heartbeat, timeout_s: 60}
+  - {step: wait_external_nav, timeout_s: 30}
+  - {step: arm, timeout_s: 20}
+  - {step: takeoff, z: 1.0, timeout_s: 30}
+  - {step: start_trajectory}
+  - {step: fly, duration_s: 40}
+  - {step: land, timeout_s: 40}
+  - {step: disarm, timeout_s: 40}
+record:
+  topics: [/uav1/odom, /uav1/setpoint/force, /uav1/controller/state, /uav1/controller/status,
+           /uav1/controller/abort, /uav1/tracking_lost, /uav1/mavlink/failsafe, /uav1/mavlink/mode,
+           /uav1/mavlink/armed, /uav1/ground_truth]
+report:
+  settle_time_s: 30.0                  # the in-process figure's window: [30, 40] s
+pass_criteria:
+  - mission.completed == true
+  - vehicles./uav1.tracking_error.rms_m < 0.05
+  - vehicles./uav1.tracking_error.max_m < 0.15
+  - vehicles./uav1.setpoints.rate_hz > 150
+  - run.recorder_exit_code == 0

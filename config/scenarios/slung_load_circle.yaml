@@ -1,0 +1,61 @@
+# SITL: Fig 2.10 through every node. An IRIS+ (1.442 kg) carries a 0.144 kg load on a 0.5 m
+# cable; the LOAD flies the 1 m circle at 0.1 rev/s, 1 m up, under the TPS slung-load law
+# with the thrust-disturbance estimator (k_b = 5), against a constant 0.2 N thrust
+# disturbance in the plant (realism.thrust_disturbance). Force level -> attitude + thrust.
+#   tps_sitl run config/scenarios/slung_load_circle.yaml        (what `make demo` runs)
+description: Fig 2.10 slung-load circle with a 0.2 N thrust disturbance
+vehicle: uav1
+real_time_factor: 2.0
+nodes:
+  plant:
+    executable: sil_plant
+    params_file: config/sil_plant_quadrotor.yaml
+    parameters:
+      backend: model
+      system: slung_load
+      load.mass: 0.144
+      load.cable_length: 0.5
+      realism.thrust_disturbance: 0.2  # b of Fig 2.10 (N, along body z)
+      ardupilot.GUID_OPTIONS: 8.0      # bit 3: SET_ATTITUDE_TARGET thrust is thrust
+      ardupilot.ATC_ANGLE_BOOST: 0.0
+  mocap:
+    executable: mocap_ingest
+    params_file: config/mocap_ingest.yaml
+    parameters:
+      bodies: [uav1, load]
+      output_namespaces: [uav1, load]
+  controller:
+    executable: tps_controller
+    params_file: config/controller_slung_load.yaml
+    namespace: /uav1
+  bridge:
+    executable: mavlink_bridge
+    params_file: config/mavlink_bridge.yaml
+    namespace: /uav1
+    parameters:
+      setpoint_path: attitude
+      extnav.message: both
+      thrust.max_thrust_n: 28.29       # = the plant's vehicle.thrust_max
+mission:
+  - {step: wait_heartbeat, timeout_s: 60}
+  - {step: wait_external_nav, timeout_s: 30}
+  - {step: arm, timeout_s: 20}
+  # the vehicle flies 0.5 m above the load: hold once the load hangs (vehicle above 1.3 m)
+  - {step: takeoff, z: 1.5, hold_above_m: 1.3, timeout_s: 30}
+  - {step: start_trajectory}
+  - {step: fly, duration_s: 40}
+  - {step: land, timeout_s: 40}
+  - {step: disarm, timeout_s: 40}
+record:
+  topics: [/uav1/odom, /load/odom, /uav1/setpoint/force, /uav1/controller/state,
+           /uav1/controller/status, /uav1/controller/abort, /uav1/tracking_lost, /load/tracking_lost,
+           /uav1/mavlink/failsafe, /uav1/mavlink/mode, /uav1/mavlink/armed, /uav1/ground_truth,
+           /load/ground_truth]
+report:
+  settle_time_s: 30.0                  # the in-process figure's window: [30, 40] s
+  b_true: [0.2]
+pass_criteria:
+  - mission.completed == true
+  - vehicles./uav1.tracking_error.rms_m < 0.05
+  - vehicles./uav1.estimator.final_error < 0.05
+  - run.recorder_exit_code == 0

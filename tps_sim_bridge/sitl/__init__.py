@@ -1,0 +1,1 @@
+"""SITL runner pieces without rclpy: scenario files, processes, mission, criteria, results."""

@@ -1,0 +1,59 @@
+"""A run's outcome (no rclpy): metrics = report summary + mission + run, criteria, text."""
+from __future__ import annotations
+
+from . import criteria as _criteria
+
+
+def metrics(summary: dict | None, mission: dict, run: dict) -> dict:
+    """The dict the pass criteria look into: summary.json's keys, ``mission``, ``run``."""
+    m = dict(summary or {})
+    m['mission'] = mission
+    m['run'] = run
+    return m
+
+
+def judge(scn, m: dict) -> tuple[bool, list]:
+    outcomes = _criteria.evaluate_all(scn.criteria, m)
+    return all(o.passed for o in outcomes) and bool(outcomes), outcomes
+
+
+def _mm(x):
+    return 'n/a' if x is None else f'{1e3 * x:.1f} mm'
+
+
+def text(scn, m: dict, outcomes: list, passed: bool, out_dir) -> str:
+    """What the runner prints at the end."""
+    mis, run = m['mission'], m['run']
+    L = [f'== tps_sitl {scn.name}: {"PASS" if passed else "FAIL"}',
+         f'mission: {mis["state"]}' + (f' ({mis["reason"]})' if mis.get('reason') else '')
+         + f'; sim {run.get("sim_time_s") or 0:.1f} s in {run["wall_time_s"]:.1f} s wall'
+         + (f' (real-time factor asked {run["speed"]:g}, achieved {run["achieved_rtf"]:.2f})'
+            if run.get('achieved_rtf') else '')]
+    for ns, v in (m.get('vehicles') or {}).items():
+        tr = v.get('tracking_error') or {}
+        if tr.get('available'):
+            L.append(f'{ns}: tracking error of {tr["tracked_body"]} after {tr["settle_time_s"]:g} s: '
+                     f'RMS {_mm(tr["rms_m"])}, max {_mm(tr["max_m"])} ({tr["samples"]} samples)')
+        cb = v.get('cable_angles')
+        if cb:
+            L.append(f'{ns}: cable angle std x {cb["std_x_deg"]:.2f} deg, y {cb["std_y_deg"]:.2f} deg')
+        es = v.get('estimator')
+        if es:
+            L.append(f'{ns}: b_hat final {[round(b, 4) for b in es["final_b_hat"]]} N'
+                     + (f', error {es["final_error"]:.4f} N' if es.get('final_error') is not None else ''))
+        sp = v.get('setpoints')
+        if sp:
+            lat = sp.get('latency')
+            L.append(f'{ns}: setpoints {sp["kind"]} at {sp["rate_hz"]:.1f} Hz'
+                     + (f', latency median {1e3 * lat["median_s"]:.1f} ms, p99 {1e3 * lat["p99_s"]:.1f} ms'
+                        if lat else ''))
+    ev = m.get('events') or []
+    fs = [e for e in ev if 'failsafe' in e.get('topic', '')]
+    L.append(f'events: {len(ev)} in the report ({len(fs)} failsafe)')
+    for e in fs[:6]:
+        L.append(f'  {e["t"]:8.3f} s {e["text"]}')
+    for o in outcomes:
+        L.append(f'[{"PASS" if o.passed else "FAIL"}] {o.criterion.text}: {o.message}')
+    L.append(f'report: {out_dir}/report/summary.md (plots in {out_dir}/report/), bag {out_dir}/bag, '
+             f'logs {out_dir}/logs/')
+    return '\n'.join(L)

@@ -1,0 +1,498 @@
+"""SITL scenario files: load, validate, and turn into node command lines (no rclpy).
+
+A scenario is one YAML file (config/scenarios/<name>.yaml); the runner (``tps_sitl run``)
+and the launch file (launch/sitl.launch.py) both build their node list with
+:func:`build_nodes` from it, so the two cannot drift. Top-level keys:
+
+* ``name`` (str, the file's stem by default), ``description`` (str);
+* ``vehicle``: the vehicle namespace without '/' (services ``/<vehicle>/controller/*``,
+  ``/<vehicle>/mavlink/*``, odometry ``/<vehicle>/odom``);
+* ``real_time_factor`` (> 0): sim seconds per wall second, given to every ``sil_plant``
+  (``--speed`` overrides it);
+* ``nodes``: mapping node name -> {``executable`` (a console script), ``params_file``
+  (relative to the config root: the repository, or share/tps_lab on an install),
+  ``namespace``, ``parameters`` (overrides of the params_file; nested mappings are
+  flattened to dotted names; ``null`` removes a parameter of the file; an integer given
+  for a double of the file stays a double),
+  ``link`` (mavlink_bridge only: the sil_plant node it talks to; needed with more than one
+  plant)}; started in this order;
+* ``mission``: list of steps (see :data:`STEPS`); ``faults``: list of injections (see
+  :data:`FAULTS`); ``record``: {``topics``: [...], ``storage``: mcap | sqlite3};
+  ``report``: {``settle_time_s``, ``b_true``}; ``pass_criteria``: list of strings
+  (tps_sim_bridge.sitl.criteria); ``startup_timeout_s``.
+
+Each node gets ONE generated parameter file (``NodeSpec.write_params``): its params_file
+with the overrides applied and these rules, the same for runner and launch file: every node but the clock
+source (``sil_plant``) gets ``use_sim_time: true``; every ``sil_plant`` gets the scenario's
+``real_time_factor``, ``mavlink.tcp_port: 0`` (no fixed port to collide on) and
+``mavlink.udp_out: 127.0.0.1:<port>``, its bridge ``connection.url: udpin:127.0.0.1:<port>``
+(one free UDP port per plant/bridge pair); a ``takeoff`` step's ``z`` becomes the bridge's
+``takeoff_altitude_m``; a fault becomes the plant parameter that injects it. A scenario that
+sets one of these itself is refused (it would be silently overridden otherwise).
+
+Errors: :class:`ScenarioError`, a ValueError whose message names the file and the field,
+e.g. ``mission[3].timeout_s: must be a number > 0, got 'x'``.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from . import criteria as _criteria
+
+CLOCK_SOURCE = 'sil_plant'
+BRIDGE = 'mavlink_bridge'
+_NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
+_NS = re.compile(r'^(/[A-Za-z][A-Za-z0-9_]*)*$')
+_PARAM = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$')
+TOP_KEYS = {'name', 'description', 'vehicle', 'real_time_factor', 'nodes', 'mission', 'faults',
+            'record', 'report', 'pass_criteria', 'startup_timeout_s'}
+NODE_KEYS = {'executable', 'params_file', 'namespace', 'parameters', 'link'}
+
+# step -> {key: (kind, default)}; kind 'pos' number > 0, 'nonneg' number >= 0, 'num', 'bool'
+_T = ('pos', 30.0)
+STEPS = {
+    'wait_heartbeat': {'timeout_s': _T},
+    'wait_external_nav': {'timeout_s': _T, 'messages': ('pos', 20)},
+    'arm': {'timeout_s': _T},
+    'takeoff': {'timeout_s': _T, 'z': ('pos', None), 'tolerance_m': ('pos', 0.1),
+                'hold_above_m': ('pos', None)},
+    'hold': {'timeout_s': _T},
+    'start_trajectory': {'timeout_s': _T, 'not_before_s': ('nonneg', 0.0)},
+    'fly': {'duration_s': ('pos', None), 'expect_failsafe': ('bool', False)},
+    'wait': {'duration_s': ('pos', None)},
+    'land': {'timeout_s': ('pos', 60.0), 'z': ('num', 0.0), 'tolerance_m': ('pos', 0.1)},
+    'disarm': {'timeout_s': ('pos', 60.0), 'auto_disarm_s': ('nonneg', 10.0)},
+}
+# parameters the builder sets from the scenario (a scenario may not set them itself)
+RULE_KEYS = {CLOCK_SOURCE: ('real_time_factor', 'mavlink.tcp_port', 'mavlink.udp_out', 'mocap.occlusions'),
+             BRIDGE: ('connection.url', 'takeoff_altitude_m')}
+# fault type -> required keys (all numbers in sim seconds except body)
+FAULTS = {'mocap_dropout': ('body', 'start_s', 'duration_s')}
+
+
+class ScenarioError(ValueError):
+    """A bad scenario; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class Step:
+    kind: str
+    args: dict
+
+    def __getattr__(self, name):   # step.timeout_s etc.
+        try:
+            return self.__dict__['args'][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    body: str
+    start_s: float
+    duration_s: float
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + self.duration_s
+
+
+@dataclass(frozen=True)
+class NodeDecl:
+    name: str
+    executable: str
+    params_file: str | None
+    namespace: str
+    parameters: dict
+    link: str | None
+
+
+@dataclass
+class Scenario:
+    path: Path
+    name: str
+    description: str
+    vehicle: str
+    real_time_factor: float
+    nodes: list
+    mission: list
+    faults: list
+    record_topics: list
+    record_storage: str
+    settle_time_s: float
+    b_true: list | None
+    criteria: list
+    startup_timeout_s: float = 60.0
+    raw: dict = field(default_factory=dict, repr=False)
+
+
+def _fail(path, where, msg):
+    raise ScenarioError(f'{path}: {where}: {msg}')
+
+
+def _number(path, where, v, kind):
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if kind == 'pos':
+        ok = ok and v > 0
+    elif kind == 'nonneg':
+        ok = ok and v >= 0
+    if not ok:
+        need = {'pos': 'a number > 0', 'nonneg': 'a number >= 0', 'num': 'a finite number'}[kind]
+        _fail(path, where, f'must be {need}, got {v!r}')
+    return float(v)
+
+
+def _flatten(path, where, d, prefix=''):
+    out = {}
+    if not isinstance(d, dict):
+        _fail(path, where, f'must be a mapping, got {type(d).__name__}')
+    for k, v in d.items():
+        name = f'{prefix}{k}'
+        if not isinstance(k, str) or not _PARAM.match(name):
+            _fail(path, f'{where}.{k}', 'not a valid parameter name')
+        if isinstance(v, dict):
+            out.update(_flatten(path, where, v, name + '.'))
+        else:
+            out[name] = _param_value(path, f'{where}.{name}', v)
+    return out
+
+
+def _param_value(path, where, v):
+    if v is None:   # an override removing a parameter of the params_file
+        return None
+    if isinstance(v, bool) or isinstance(v, str) or isinstance(v, int):
+        return v
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            _fail(path, where, f'{v} is not finite')
+        return v
+    if isinstance(v, list):
+        if not v:
+            _fail(path, where, 'an empty list has no ROS type; leave the parameter out')
+        kinds = {bool if isinstance(x, bool) else float if isinstance(x, (int, float)) else type(x)
+                 for x in v}
+        if len(kinds) != 1 or kinds.pop() not in (bool, float, str):
+            _fail(path, where, f'a list must hold only numbers, only strings or only booleans: {v!r}')
+        if all(isinstance(x, int) and not isinstance(x, bool) for x in v):
+            return list(v)   # an integer array stays one
+        return [float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else x for x in v]
+    _fail(path, where, f'unsupported value {v!r}')
+
+
+def _node(path, name, d):
+    where = f'nodes.{name}'
+    if not isinstance(name, str) or not _NAME.match(name):
+        _fail(path, where, 'node names are letters, digits and _ (they name the log file)')
+    if not isinstance(d, dict):
+        _fail(path, where, 'must be a mapping with at least executable')
+    extra = set(d) - NODE_KEYS
+    if extra:
+        _fail(path, f'{where}.{sorted(extra)[0]}', f'unknown key (known: {", ".join(sorted(NODE_KEYS))})')
+    exe = d.get('executable')
+    if not isinstance(exe, str) or not _NAME.match(exe):
+        _fail(path, f'{where}.executable', f'must be a console script name, got {exe!r}')
+    pf = d.get('params_file')
+    if pf is not None and (not isinstance(pf, str) or not pf.endswith('.yaml')):
+        _fail(path, f'{where}.params_file', f'must be a .yaml path, got {pf!r}')
+    ns = d.get('namespace', '')
+    if not isinstance(ns, str) or not _NS.match(ns):
+        _fail(path, f'{where}.namespace', f"must be '' or like /uav1, got {ns!r}")
+    link = d.get('link')
+    if link is not None and (exe != BRIDGE or not isinstance(link, str)):
+        _fail(path, f'{where}.link', f'only a {BRIDGE} node names the sil_plant node it talks to')
+    params = _flatten(path, f'{where}.parameters', d.get('parameters') or {})
+    return NodeDecl(name, exe, pf, ns, params, link)
+
+
+def _steps(path, raw):
+    if not isinstance(raw, list) or not raw:
+        _fail(path, 'mission', 'must be a non-empty list of steps')
+    out = []
+    for i, s in enumerate(raw):
+        where = f'mission[{i}]'
+        if isinstance(s, str):
+            s = {'step': s}
+        if not isinstance(s, dict) or 'step' not in s:
+            _fail(path, where, "must be a mapping with 'step'")
+        kind = s['step']
+        if kind not in STEPS:
+            _fail(path, f'{where}.step', f'unknown step {kind!r} (known: {", ".join(STEPS)})')
+        spec = STEPS[kind]
+        extra = set(s) - set(spec) - {'step'}
+        if extra:
+            _fail(path, f'{where}.{sorted(extra)[0]}', f'not a key of step {kind} '
+                  f'(known: {", ".join(spec) or "none"})')
+        args = {}
+        for key, (kind_, default) in spec.items():
+            v = s.get(key, default)
+            if v is None:
+                if key == 'hold_above_m':
+                    continue
+                _fail(path, f'{where}.{key}', f'required by step {kind}')
+            if kind_ == 'bool':
+                if not isinstance(v, bool):
+                    _fail(path, f'{where}.{key}', f'must be true or false, got {v!r}')
+                args[key] = v
+            else:
+                args[key] = _number(path, f'{where}.{key}', v, kind_)
+        if kind == 'takeoff':
+            args.setdefault('hold_above_m', 0.3 * args['z'])
+            if args['hold_above_m'] >= args['z']:
+                _fail(path, f'{where}.hold_above_m', f"must be below z = {args['z']}")
+        out.append(Step(kind, args))
+    return out
+
+
+def _faults(path, raw):
+    if raw is None:
+        return []
+    if not isinstance(raw, list):
+        _fail(path, 'faults', 'must be a list')
+    out = []
+    for i, f in enumerate(raw):
+        where = f'faults[{i}]'
+        if not isinstance(f, dict) or f.get('type') not in FAULTS:
+            _fail(path, f'{where}.type', f'must be one of {", ".join(FAULTS)}')
+        keys = FAULTS[f['type']]
+        extra = set(f) - set(keys) - {'type'}
+        if extra:
+            _fail(path, f'{where}.{sorted(extra)[0]}', f'not a key of {f["type"]} (known: {", ".join(keys)})')
+        body = f.get('body')
+        if not isinstance(body, str) or not _NAME.match(body):
+            _fail(path, f'{where}.body', f'must be a mocap body name, got {body!r}')
+        out.append(Fault(f['type'], body, _number(path, f'{where}.start_s', f.get('start_s'), 'pos'),
+                         _number(path, f'{where}.duration_s', f.get('duration_s'), 'pos')))
+    return out
+
+
+def _merge(base: dict, over: dict) -> dict:
+    """over on top of base: mappings merge key by key, anything else is replaced."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _read(path: Path, chain=()) -> dict:
+    """The file's mapping with its ``base`` (a scenario file, relative to it) merged under it."""
+    if path.resolve() in chain:
+        _fail(path, 'base', 'circular: ' + ' -> '.join(str(p) for p in (*chain, path.resolve())))
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except OSError as e:
+        raise ScenarioError(f'{path}: cannot read: {e.strerror}') from None
+    except yaml.YAMLError as e:
+        raise ScenarioError(f'{path}: not valid YAML: {e}') from None
+    if not isinstance(raw, dict):
+        _fail(path, 'top level', 'must be a mapping')
+    base = raw.pop('base', None)
+    if base is None:
+        return raw
+    if not isinstance(base, str):
+        _fail(path, 'base', f'must be a scenario file name, got {base!r}')
+    parent = _read(path.parent / base, (*chain, path.resolve()))
+    parent.pop('name', None)   # a derived scenario is named after its own file
+    return _merge(parent, raw)
+
+
+def load(path) -> Scenario:
+    """Read and validate a scenario file; ScenarioError names the bad field.
+
+    ``base: other.yaml`` (relative to this file) starts from that scenario: mappings
+    (nodes, parameters, record, report) merge key by key, lists (mission, topics,
+    pass_criteria, faults) are replaced whole.
+    """
+    path = Path(path)
+    raw = _read(path)
+    extra = set(raw) - TOP_KEYS
+    if extra:
+        _fail(path, sorted(extra)[0], f'unknown key (known: {", ".join(sorted(TOP_KEYS))})')
+    name = raw.get('name', path.stem)
+    if not isinstance(name, str) or not _NAME.match(name):
+        _fail(path, 'name', f'must be letters, digits and _, got {name!r}')
+    vehicle = raw.get('vehicle')
+    if not isinstance(vehicle, str) or not _NAME.match(vehicle):
+        _fail(path, 'vehicle', f'must be a namespace name like uav1 (no /), got {vehicle!r}')
+    rtf = _number(path, 'real_time_factor', raw.get('real_time_factor', 1.0), 'pos')
+    nodes_raw = raw.get('nodes')
+    if not isinstance(nodes_raw, dict) or not nodes_raw:
+        _fail(path, 'nodes', 'must be a non-empty mapping name -> node')
+    nodes = [_node(path, n, d) for n, d in nodes_raw.items()]
+    mission = _steps(path, raw.get('mission'))
+    faults = _faults(path, raw.get('faults'))
+    rec = raw.get('record') or {}
+    topics = rec.get('topics') if isinstance(rec, dict) else None
+    if not isinstance(topics, list) or not topics or not all(isinstance(t, str) and t.startswith('/')
+                                                             for t in topics):
+        _fail(path, 'record.topics', 'must be a non-empty list of absolute topic names')
+    storage = rec.get('storage', 'mcap')
+    if storage not in ('mcap', 'sqlite3'):
+        _fail(path, 'record.storage', f"must be 'mcap' or 'sqlite3', got {storage!r}")
+    rep = raw.get('report') or {}
+    if not isinstance(rep, dict) or set(rep) - {'settle_time_s', 'b_true'}:
+        _fail(path, 'report', 'keys: settle_time_s, b_true')
+    settle = _number(path, 'report.settle_time_s', rep.get('settle_time_s', 5.0), 'nonneg')
+    b_true = rep.get('b_true')
+    if b_true is not None:
+        if not isinstance(b_true, list) or not b_true:
+            _fail(path, 'report.b_true', 'must be a list of numbers (N)')
+        b_true = [_number(path, f'report.b_true[{i}]', b, 'num') for i, b in enumerate(b_true)]
+    crit_raw = raw.get('pass_criteria')
+    if not isinstance(crit_raw, list) or not crit_raw:
+        _fail(path, 'pass_criteria', 'must be a non-empty list (a scenario without criteria tests nothing)')
+    crits = []
+    for i, c in enumerate(crit_raw):
+        try:
+            crits.append(_criteria.parse(c))
+        except ValueError as e:
+            _fail(path, f'pass_criteria[{i}]', str(e))
+    startup = _number(path, 'startup_timeout_s', raw.get('startup_timeout_s', 60.0), 'pos')
+    scn = Scenario(path, name, raw.get('description', '') or '', vehicle, rtf, nodes, mission, faults,
+                   topics, storage, settle, b_true, crits, startup, raw)
+    _check_wiring(scn)
+    return scn
+
+
+def _check_wiring(scn: Scenario) -> None:
+    path = scn.path
+    plants = [n for n in scn.nodes if n.executable == CLOCK_SOURCE]
+    bridges = [n for n in scn.nodes if n.executable == BRIDGE]
+    if not plants:
+        _fail(path, 'nodes', f'needs a {CLOCK_SOURCE} node (the sim clock)')
+    for b in bridges:
+        if b.link is None and len(plants) > 1:
+            _fail(path, f'nodes.{b.name}.link', f'{len(plants)} sil_plant nodes: name the one to talk to')
+        if b.link is not None and b.link not in [p.name for p in plants]:
+            _fail(path, f'nodes.{b.name}.link', f'{b.link!r} is not a sil_plant node')
+    linked = [b.link or plants[0].name for b in bridges]
+    if len(set(linked)) != len(linked):
+        _fail(path, 'nodes', 'two mavlink_bridge nodes talk to the same sil_plant')
+    for n in scn.nodes:
+        for key in RULE_KEYS.get(n.executable, ()) + ('use_sim_time',):
+            if key in n.parameters:
+                _fail(path, f'nodes.{n.name}.parameters.{key}', 'set by the runner from the scenario '
+                      '(real_time_factor, the takeoff step, faults, the MAVLink wiring); remove it')
+    if not bridges and any(s.kind in ('arm', 'takeoff', 'wait_heartbeat') for s in scn.mission):
+        _fail(path, 'mission', 'arm/takeoff/wait_heartbeat need a mavlink_bridge node')
+    takeoffs = {s.z for s in scn.mission if s.kind == 'takeoff'}
+    if len(takeoffs) > 1:
+        _fail(path, 'mission', f'takeoff steps with different z {sorted(takeoffs)}: one bridge altitude')
+    fly = [i for i, s in enumerate(scn.mission) if s.kind == 'fly']
+    if scn.faults and not fly:
+        _fail(path, 'faults', 'a fault needs a fly step to fall into')
+
+
+def config_root() -> Path:
+    """Where params_file paths are relative to in a source checkout / editable install."""
+    return Path(__file__).resolve().parents[2]
+
+
+def read_params_file(path: Path, where: str) -> dict:
+    """The flat {name: value} of a ``/**: ros__parameters:`` file (as config/ writes them)."""
+    try:
+        raw = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as e:
+        raise ScenarioError(f'{where}: cannot read {path}: {e}') from None
+    if not isinstance(raw, dict) or set(raw) != {'/**'} or not isinstance(raw['/**'], dict) \
+            or set(raw['/**']) != {'ros__parameters'}:
+        raise ScenarioError(f"{where}: {path} must hold only '/**: ros__parameters:' (as config/ does)")
+    return _flatten(path, 'ros__parameters', raw['/**']['ros__parameters'] or {})
+
+
+def _nest(flat: dict) -> dict:
+    out = {}
+    for name, v in flat.items():
+        node = out
+        *parents, leaf = name.split('.')
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = v
+    return out
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One process: ``executable --ros-args --params-file <its file> [-r __ns:=namespace]``.
+
+    ``parameters`` is everything the node gets: its params_file merged with the scenario's
+    overrides (null removes one) and the runner's rules; :meth:`write_params` writes it as
+    one ``/**: ros__parameters:`` file, the only parameter source of the process.
+    """
+
+    name: str
+    executable: str
+    namespace: str
+    parameters: dict
+    changed: tuple = ()    # names the scenario or the rules set (not the params_file's values)
+
+    def params_yaml(self) -> str:
+        return yaml.safe_dump({'/**': {'ros__parameters': _nest(self.parameters)}}, sort_keys=False)
+
+    def write_params(self, directory) -> Path:
+        path = Path(directory) / f'{self.name}.params.yaml'
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(f'# {self.name} ({self.executable}): generated by tps_sitl from the scenario\n'
+                        + self.params_yaml())
+        return path
+
+    def ros_args(self, params_path) -> list:
+        args = ['--params-file', str(params_path)]
+        if self.namespace:
+            args += ['-r', f'__ns:={self.namespace}']
+        return args
+
+    def argv(self, exe_path, params_path) -> list:
+        return [str(exe_path), '--ros-args', *self.ros_args(params_path)]
+
+
+def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = None) -> list:
+    """The processes to start, in order: a :class:`NodeSpec` per scenario node.
+
+    ``base_dir``: the config root params_file is relative to; ``udp_ports``: plant node name
+    -> a free UDP port; ``speed`` overrides real_time_factor.
+    """
+    base_dir = Path(base_dir)
+    rtf = float(speed) if speed is not None else scn.real_time_factor
+    plants = plant_names(scn)
+    takeoff = next((s.z for s in scn.mission if s.kind == 'takeoff'), None)
+    specs = []
+    for n in scn.nodes:
+        where = f'{scn.path}: nodes.{n.name}.params_file'
+        params = read_params_file(base_dir / n.params_file, where) if n.params_file else {}
+        for k, v in n.parameters.items():
+            if v is None:
+                if k not in params:
+                    raise ScenarioError(f'{scn.path}: nodes.{n.name}.parameters.{k}: null removes a '
+                                        f'parameter of the params_file, which has no {k!r}')
+                del params[k]
+            elif isinstance(params.get(k), float) and isinstance(v, int) and not isinstance(v, bool):
+                params[k] = float(v)   # '8' for a double of the params_file: keep it a double
+            else:
+                params[k] = v
+        if n.executable == CLOCK_SOURCE:
+            params.update({'real_time_factor': rtf, 'mavlink.tcp_port': 0,
+                           'mavlink.udp_out': f'127.0.0.1:{udp_ports[n.name]}'})
+            occl = [f'{f.body} {f.start_s!r} {f.end_s!r}' for f in scn.faults if f.kind == 'mocap_dropout']
+            if occl:
+                params['mocap.occlusions'] = occl
+        else:
+            params['use_sim_time'] = True
+        if n.executable == BRIDGE:
+            params['connection.url'] = f'udpin:127.0.0.1:{udp_ports[n.link or plants[0]]}'
+            if takeoff is not None:
+                params['takeoff_altitude_m'] = takeoff
+        from_file = set(read_params_file(base_dir / n.params_file, where)) if n.params_file else set()
+        changed = tuple(k for k in params if k not in from_file or k in n.parameters
+                        or k in RULE_KEYS.get(n.executable, ()) or k == 'use_sim_time')
+        specs.append(NodeSpec(n.name, n.executable, n.namespace, params, changed))
+    return specs
+
+
+def plant_names(scn: Scenario) -> list:
+    return [n.name for n in scn.nodes if n.executable == CLOCK_SOURCE]
