@@ -68,6 +68,7 @@ setup(
             'sil_plant = tps_sim_bridge.sil_plant_node:main',
             'mavlink_bridge = tps_sim_bridge.mavlink_bridge_node:main',
             'sitl_json_physics = tps_sim_bridge.sitl_json:main',
+            'tps_sitl = tps_sim_bridge.sitl_runner:main',
             # --- end of console scripts ----------------------------------------------
         ],
     },
