@@ -142,7 +142,7 @@ class Supervisor:
         """Children that exited although nobody asked them to."""
         return [c for c in self.children if not c.expected_exit and c.popen.poll() is not None]
 
-    def stop(self, child: Child, grace_s=(5.0, 3.0)) -> int:
+    def stop(self, child: Child, grace_s=(10.0, 5.0)) -> int:
         """SIGINT, then SIGTERM, then SIGKILL to the child's process group; its exit code."""
         child.expected_exit = True
         for sig, wait in ((signal.SIGINT, grace_s[0]), (signal.SIGTERM, grace_s[1]), (signal.SIGKILL, 5.0)):
@@ -160,7 +160,7 @@ class Supervisor:
         child.popen.wait()
         return child.popen.returncode
 
-    def stop_all(self, grace_s=(5.0, 3.0)) -> dict:
+    def stop_all(self, grace_s=(10.0, 5.0)) -> dict:
         """Stop every child, last started first; {name: exit code}."""
         codes = {}
         for c in reversed(self.children):
