@@ -46,6 +46,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/launch', sorted(glob('launch/*.launch.py', root_dir=HERE))),
     ] + _config_files(),
     install_requires=['setuptools'],
     zip_safe=False,

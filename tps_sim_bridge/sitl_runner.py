@@ -1,6 +1,7 @@
 """``tps_sitl``: fly a scenario end to end, every node a separate process.
 
     tps_sitl run config/scenarios/<name>.yaml [--out DIR] [--speed X] [--domain-id N]
+    tps_sitl run SCENARIO --attach [--out DIR]       # nodes already up (launch/sitl.launch.py)
     tps_sitl check config/scenarios/<name>.yaml      # validate, print the node commands
 
 ``run`` picks a free ROS_DOMAIN_ID (or ``--domain-id``) and a free MAVLink UDP port per
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import shutil
 import signal
@@ -50,7 +52,10 @@ def parse_args(argv):
     r.add_argument('scenario', help='scenario YAML (config/scenarios/*.yaml)')
     r.add_argument('--out', help='output directory (default out/<scenario name>)')
     r.add_argument('--speed', type=float, help="real-time factor of the plant (overrides the scenario's)")
-    r.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID to use (default: a free one)')
+    r.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID to use (default: a free one; '
+                   'with --attach: ROS_DOMAIN_ID of the environment)')
+    r.add_argument('--attach', action='store_true', help='the nodes run already (e.g. started by '
+                   'launch/sitl.launch.py): fly, record and report only')
     c = sub.add_parser('check', help='validate the scenario and print the node commands')
     c.add_argument('scenario')
     a = p.parse_args(argv)
@@ -250,7 +255,7 @@ def run(args) -> int:
         prepare_out(out)
         plants = plant_names(scn)
         ports = {p: processes.free_udp_port() for p in plants}
-        specs = build_nodes(scn, config_root(), ports, args.speed)
+        specs = [] if args.attach else build_nodes(scn, config_root(), ports, args.speed)
         exes = {s.name: processes.find_executable(s.executable) for s in specs}
         recorder = processes.find_executable('bag_record')
         reporter = processes.find_executable('flight_report')
@@ -258,11 +263,18 @@ def run(args) -> int:
         print(f'tps_sitl: {e}', file=sys.stderr)
         return EXIT_BAD
     speed = args.speed if args.speed is not None else scn.real_time_factor
-    domain = args.domain_id if args.domain_id is not None else processes.free_domain_id()
+    if args.domain_id is not None:
+        domain = args.domain_id
+    elif args.attach:
+        domain = int(os.environ.get('ROS_DOMAIN_ID', '0') or 0)
+    else:
+        domain = processes.free_domain_id()
     env = processes.ros_env(domain, home=out.resolve() / 'ros_home')
     (out / 'ros_home').mkdir(exist_ok=True)
     (out / 'scenario.yaml').write_text(Path(args.scenario).read_text())
-    print(f'tps_sitl {scn.name}: ROS_DOMAIN_ID={domain}, MAVLink UDP {ports}, speed {speed:g}, out {out}',
+    print(f'tps_sitl {scn.name}: ROS_DOMAIN_ID={domain}, '
+          + ('attached to running nodes' if args.attach else f'MAVLink UDP {ports}, speed {speed:g}')
+          + f', out {out}',
           file=sys.stderr, flush=True)
 
     import rclpy
@@ -311,7 +323,7 @@ def run(args) -> int:
             signal.signal(s, h)
     mres = mis.results()
     run_info = {'wall_time_s': time.monotonic() - wall0, 'sim_time_s': mres['sim_time_s'], 'speed': speed,
-                'achieved_rtf': _achieved_rtf(sup, plants), 'domain_id': domain, 'exit_codes': codes,
+                'achieved_rtf': None if args.attach else _achieved_rtf(sup, plants), 'domain_id': domain, 'exit_codes': codes,
                 'recorder_exit_code': codes.get('bag_record')}
     summary = None
     if (out / 'bag' / 'metadata.yaml').exists():
