@@ -25,7 +25,7 @@ def test_launch_file_compiles_and_defers_the_launch_imports():
     compile(LAUNCH.read_text(), str(LAUNCH), 'exec')
     mod = _module()          # importable without the launch package
     assert callable(mod.generate_launch_description)
-    if importlib.util.find_spec('launch') is None:      # the venv: no launch package
+    if importlib.util.find_spec('launch_ros') is None:  # the venv: no launch packages
         with pytest.raises(ImportError):
             mod.generate_launch_description()
     else:                                                 # a full install
