@@ -11,7 +11,7 @@ ROS_ENV = ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
 	ROS_DOMAIN_ID=$$(( $$$$ % 200 + 1 )) \
 	HOME=$(ROS_HOME_DIR) ROS_HOME=$(ROS_HOME_DIR)
 
-.PHONY: venv test demo bench clean distclean
+.PHONY: venv test demo demo-inprocess bench clean distclean
 
 venv: $(STAMP)
 
@@ -29,9 +29,15 @@ test: venv
 	mkdir -p $(ROS_HOME_DIR)
 	$(ROS_ENV) $(PY) -m pytest -q test
 
+# the Fig 2.10 slung-load flight through every node (tps_sitl picks its own free domain id)
 demo: venv
 	mkdir -p $(ROS_HOME_DIR)
-	$(ROS_ENV) $(PY) -m tps_sim_bridge.demo
+	$(ROS_ENV) $(PY) -m tps_sim_bridge.sitl_runner run config/scenarios/slung_load_circle.yaml --out out/demo
+
+# the quadrotor circle with controller and plant in one process (no ROS)
+demo-inprocess: venv
+	mkdir -p $(ROS_HOME_DIR)
+	$(ROS_ENV) $(PY) -m tps_sim_bridge.demo --out out/demo_inprocess
 
 bench: venv
 	mkdir -p $(ROS_HOME_DIR)
