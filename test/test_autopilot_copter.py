@@ -83,12 +83,14 @@ def test_arming_refused_without_external_nav_then_accepted():
     c.handle(vision(), 0.1)
     c.handle(cmd_long(400, 1), 0.2)
     assert acks(c, 400)[-1] == ACCEPTED and c.armed
-    # stale external nav (older than ext_nav_timeout_s) counts as absent again
+    # stale external nav counts as absent again: AP_VisualOdom_Backend::healthy is
+    # (now - last_update_ms) < AP_VISUALODOM_TIMEOUT_MS = 300, strict
     d = Copter(params={"EK3_SRC1_POSXY": 6})
     d.set_mode(GUIDED, 0.0)
     d.handle(vision(), 0.0)
     d.handle(cmd_long(400, 1), 1.0)
     assert acks(d, 400) == [FAILED]
+    assert d.ext_nav_healthy(0.299) and not d.ext_nav_healthy(0.3)
 
 
 def test_force_arm_and_force_disarm_magic_values():
@@ -111,10 +113,13 @@ def test_guided_requires_position_while_armed():
     c.handle(vision(), 0.0)
     c.handle(cmd_long(400, 1), 0.0)                # arms in STABILIZE
     assert c.armed
-    assert not c.set_mode(GUIDED, 5.0)              # external nav 5 s old
+    # the EKF3 dead-reckons until posRetryTimeNoVel_ms = 7000 ms (NavEKF3_core::setAidingMode)
+    assert not c.set_mode(GUIDED, 7.5)              # external nav 7.5 s old
     assert c.mode == STABILIZE
-    c.handle(vision(), 5.0)
-    assert c.set_mode(GUIDED, 5.0)
+    assert c.set_mode(GUIDED, 6.9)                  # 6.9 s old: position still usable
+    c.set_mode(STABILIZE, 6.9)
+    c.handle(vision(), 7.5)
+    assert c.set_mode(GUIDED, 7.5)
 
 
 def test_set_attitude_target_ignored_outside_guided():
@@ -302,3 +307,109 @@ def test_stabilize_rc_override():
     assert math.isclose(d.throttle, 0.5, abs_tol=1e-9)                    # mid stick = hover
     d = c.update(3.5, DT, truth())                                        # override lapsed
     assert d.kind == "idle"
+
+
+def test_allows_arming_per_mode():
+    """ArduCopter/mode.h: ModeLand / ModeBrake::allows_arming false, ModeStabilize true;
+    ModeGuided::allows_arming true for GCS arming (mode_guided.cpp)."""
+    for mode, ok in ((LAND, False), (BRAKE, False), (STABILIZE, True), (GUIDED, True)):
+        c = Copter(CopterConfig(require_external_nav=False))
+        c.update(0.0, DT, truth())
+        c.set_mode(mode, 0.0)
+        c.handle(cmd_long(400, 1), 0.0)
+        assert c.armed is ok and acks(c, 400) == [ACCEPTED if ok else FAILED]
+
+
+def test_default_parameters_and_types():
+    """Parameters.cpp: LAND_ALT_LOW 1000 cm (AP_Int16 -> MAV_PARAM_TYPE_INT16 4); config.h
+    PILOT_Y_RATE_DEFAULT 202.5 deg/s (REAL32), AUTO_DISARMING_DELAY 10 s (DISARM_DELAY,
+    INT8), LAND_DETECTOR_TRIGGER_SEC 1 s; ModeGuided::get_timeout_ms max(GUID_TIMEOUT, 0.1)."""
+    c = Copter()
+    c.handle(mav.MAVLink_param_request_list_message(1, 1), 0.0)
+    vals = {f["param_id"]: (f["param_value"], f["param_type"]) for n, f in c.outbox if n == "PARAM_VALUE"}
+    assert vals["LAND_ALT_LOW"] == (1000.0, 4)
+    assert vals["PILOT_Y_RATE"] == (202.5, 9)
+    assert vals["DISARM_DELAY"] == (10.0, 2)
+    assert c.cfg.land_detector_s == 1.0
+    c.params["GUID_TIMEOUT"] = 0.0
+    assert c.timeout_s() == 0.1
+
+
+def test_auto_disarm_after_disarm_delay_when_landed_and_idle():
+    """Copter::auto_disarm_check: armed, motors at ground idle, throttle low and landed for
+    DISARM_DELAY (10 s) -> disarmed; DISARM_DELAY 0 disables it."""
+    c = Copter(CopterConfig(require_external_nav=False))
+    c.update(0.0, DT, truth())
+    c.set_mode(GUIDED, 0.0)
+    c.handle(cmd_long(400, 1), 0.0)                # armed, no take-off: motors idle
+    assert c.update(9.9, DT, truth()).kind == "idle" and c.armed
+    assert c.update(10.0, DT, truth()).kind == "off" and not c.armed
+    d = Copter(CopterConfig(require_external_nav=False), {"DISARM_DELAY": 0})
+    d.update(0.0, DT, truth())
+    d.set_mode(GUIDED, 0.0)
+    d.handle(cmd_long(400, 1), 0.0)
+    d.update(30.0, DT, truth())
+    assert d.armed
+
+
+def test_land_detector_needs_low_descent_rate_and_no_large_lean_request():
+    """land_detector.cpp: |v_z| < LAND_DETECTOR_VEL_Z_MAX (1 m/s) and a lean target below
+    LAND_CHECK_LARGE_ANGLE_CD (15 deg), held LAND_DETECTOR_TRIGGER_SEC (1 s)."""
+    c = flying_guided(Copter(CopterConfig(require_external_nav=False)))
+    c.update(0.0, DT, truth((0, 0, 2), on_ground=False))
+    c.land_complete = False
+    t = 0.0
+    while t < 1.5:                                 # in contact but still sinking at 1.2 m/s
+        t += 0.01
+        c._last_throttle, c._last_R_d = 0.0, None
+        c._land_detector(t, truth((0, 0, 0), on_ground=True, v=(0, 0, -1.2)))
+    assert not c.land_complete
+    R_lean = fn.rot_ned_frd_to_enu_flu(fn.rot_from_euler_zyx(math.radians(20.0), 0.0, 0.0))
+    while t < 3.0:                                 # at rest but asked to lean 20 deg
+        t += 0.01
+        c._last_throttle, c._last_R_d = 0.0, R_lean
+        c._land_detector(t, truth((0, 0, 0), on_ground=True))
+    assert not c.land_complete
+    t0 = t
+    while not c.land_complete and t < 6.0:
+        t += 0.01
+        c._last_throttle, c._last_R_d = 0.0, None
+        c._land_detector(t, truth((0, 0, 0), on_ground=True))
+    assert c.land_complete and abs(t - t0 - 1.0) < 0.02
+
+
+@pytest.mark.parametrize("options,expected", [(8, 0.0), (0, 0.0)])
+def test_nan_thrust_is_constrained_to_the_middle(options, expected):
+    """constrain_float(NaN, lo, hi) = (lo + hi) / 2: thrust-as-thrust 0, else thrust 0.5 =
+    climb rate 0 (GCS_MAVLINK_Copter::handle_message_set_attitude_target)."""
+    c = flying_guided(Copter(CopterConfig(require_external_nav=False), {"GUID_OPTIONS": options}))
+    c.handle(att_target(0b111, thrust=float("nan")), 0.1)
+    assert c.submode == "angle"
+    R_d, omega, thrust, climb, use_thrust = c._ang
+    assert (thrust if use_thrust else climb) == expected
+
+
+def test_body_frame_yaw_is_relative_to_yaw_target_and_drops_yaw_rate():
+    """ModeGuided::set_yaw_state_rad: use_yaw && relative -> AutoYaw::set_fixed_yaw_rad, rate
+    ignored; an absolute yaw with a rate keeps the rate (ANGLE_RATE)."""
+    c = flying_guided(Copter(CopterConfig(require_external_nav=False)))
+    c._yaw_target = 1.0                             # ENU heading target
+    c.handle(pos_target(0b000111000111, frame=8, vel=(0, 0, 0), yaw=0.2, yaw_rate=0.5), 0.1)
+    assert math.isclose(c._yaw_target, 0.8) and c._yaw_rate == 0.0   # NED yaw +0.2 = right turn
+    c.handle(pos_target(0b000111000111, frame=1, vel=(0, 0, 0), yaw=0.0, yaw_rate=0.5), 0.2)
+    assert math.isclose(c._yaw_target, math.pi / 2) and c._yaw_rate == -0.5
+
+
+def test_angle_boost_divides_by_the_current_lean_not_the_target():
+    """AC_AttitudeControl_Multi::get_throttle_boosted uses cos(_thrust_angle), the current
+    body lean (thrust_vector_rotation_angles), also for SET_ATTITUDE_TARGET thrust."""
+    c = flying_guided(Copter(CopterConfig(require_external_nav=False), {"GUID_OPTIONS": 8}))
+    from tps_control.geometry import rot_to_quat
+    q = fn.to_wxyz(rot_to_quat(fn.rot_from_euler_zyx(0.3, 0.0, 0.0)))
+    c.handle(att_target(0b111, q=q, thrust=0.6), 0.1)
+    d = c.update(0.1, DT, truth((0, 0, 2), on_ground=False))       # vehicle still level
+    assert math.isclose(d.boost_cos_target, 1.0)
+    tilted = truth((0, 0, 2), on_ground=False)
+    tilted.R = fn.rot_ned_frd_to_enu_flu(fn.rot_from_euler_zyx(0.2, 0.0, 0.0))
+    d = c.update(0.11, DT, tilted)
+    assert math.isclose(d.boost_cos_target, math.cos(0.2), rel_tol=1e-9)

@@ -24,7 +24,10 @@ def test_thrust_curve_linearises_the_motor_model(expo):
 
 
 def test_angle_boost():
+    """AC_AttitudeControl_Multi::get_throttle_boosted: t * clamp(10 c, 0, 1) / clamp(c, 0.1, 1),
+    c the cosine of the current lean (both factors)."""
     assert math.isclose(angle_boost(0.5, math.cos(0.4), math.cos(0.4)), 0.5 / math.cos(0.4))
+    assert math.isclose(angle_boost(0.5, math.cos(1.5), math.cos(1.5)), 0.5 * 10 * math.cos(1.5) / 0.1)
     assert angle_boost(0.5, 0.05, 0.05) == pytest.approx(0.5 * 0.5 / 0.1)   # inverted factor, 0.1 floor
     assert angle_boost(0.5, -0.2, 1.0) == 0.0
 

@@ -18,12 +18,14 @@ Verified in ArduPilot master (read for this module) and emulated:
   mixed body-rate ignore bits all make ModeGuided::init(true) (stop and hold, VelAccel
   with zero velocity); thrust as thrust (GUID_OPTIONS bit 3) clamped to [-1, 1], else a
   climb rate: 0.5 holds, above climbs up to WPNAV_SPEED_UP, below descends up to
-  WPNAV_SPEED_DN.
+  WPNAV_SPEED_DN; a NaN thrust becomes the range's middle (constrain_float).
 * ModeGuided::set_angle / angle_control_run: after GUID_TIMEOUT (max(GUID_TIMEOUT, 0.1) s,
   get_timeout_ms) without a target the attitude levels at the current yaw target, climb
   rate 0, and thrust-as-thrust falls back to climb-rate control; positive thrust or climb
   rate arms auto-take-off (auto_armed) and clears land_complete; landed without it, the
-  motors idle.
+  motors idle. Thrust goes through set_throttle_out(thrust, apply_angle_boost=true), and
+  angle boost divides by the cosine of the CURRENT lean (see ``Demand``). Left out: the
+  spool-up to THROTTLE_UNLIMITED ArduPilot waits for before clearing land_complete.
 * handle_message_set_position_target_local_ned: GUIDED only; frames LOCAL_NED,
   LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED (others -> init(true)); the FORCE bit with
   acceleration not ignored -> init(true); pos+vel, vel(+accel), accel only, pos only;
@@ -38,22 +40,35 @@ Verified in ArduPilot master (read for this module) and emulated:
 * COMPONENT_ARM_DISARM (ArduCopter's GCS handler; magic values from GCS_MAVLink/GCS.h):
   arm runs the checks unless param2 = 2989; disarm only when landed unless param2 = 21196;
   ACCEPTED / FAILED; param1 neither 0 nor 1 -> UNSUPPORTED.
-* ModeLand (mode_land.cpp): disarms when land_complete; GCS_MAVLINK::handle_odometry
+* ModeLand (mode_land.cpp ModeLand::gps_run / nogps_run): disarms once land_complete and
+  the motors have spooled down to GROUND_IDLE (spool-down, MOT_SPOOL_TIME, left out:
+  disarm is immediate); ModeLand::allows_arming is false, so Copter::set_land_complete's
+  own disarm-on-land (PILOT_THR_BHV) never applies to it. GCS_MAVLINK::handle_odometry
   accepts ODOMETRY only with frame_id LOCAL_FRD and child_frame_id BODY_FRD.
+* Copter::auto_disarm_check (motors.cpp): armed, motors at ground idle, pilot throttle low
+  and land_complete for DISARM_DELAY (10 s) -> disarm, in every mode (``_auto_disarm``).
+* Copter::update_land_detector (land_detector.cpp), LAND_DETECTOR_TRIGGER_SEC = 1 s
+  (config.h): criteria and what stands in for them in ``_land_detector``.
+* External nav: arming needs AP_VisualOdom healthy, a sample less than 300 ms old
+  (AP_VISUALODOM_TIMEOUT_MS, strict); the EKF3 keeps the position usable (position_ok,
+  so GUIDED/BRAKE stay selectable) until posRetryTimeNoVel_ms = 7 s after the last one.
+* Parameters.cpp: LAND_ALT_LOW default 1000 cm (AP_Int16), PILOT_Y_RATE default 202.5
+  deg/s (config.h PILOT_Y_RATE_DEFAULT, AC_CommandModel "PILOT_Y_").
 * GCS_MAVLINK_Copter::base_mode/custom_mode, vehicle_system_status: see ``telemetry``.
 
 Emulated more simply than ArduPilot (stated, not verified as identical): the EKF (the
 estimate is the true state, with position and yaw replaced by the last external-nav
 sample -- moved on by the true motion since -- when EK3_SRC1_POSXY / EK3_SRC1_YAW = 6, so
-sign errors in the external nav show); external nav healthy for ``ext_nav_timeout_s``
-after a sample; the land detector (physics contact for LAND_DETECTOR_TRIGGER_SEC = 1 s
-with throttle at or below hover); LAND's descent (LAND_SPEED below LAND_ALT_LOW,
-WPNAV_SPEED_DN above); BRAKE (hold at a stronger deceleration); STABILIZE's pilot mapping
+sign errors in the external nav show); the land detector (physics contact, |v_z| < 1 m/s,
+lean request <= 15 deg and throttle at or below hover for 1 s); LAND's descent (LAND_SPEED
+below LAND_ALT_LOW, WPNAV_SPEED_DN above -- ArduPilot's Mode::land_run_vertical_control
+slows through a sqrt controller towards LAND_ALT_LOW and lets LAND_SPEED_HIGH replace
+WPNAV_SPEED_DN); BRAKE (hold at a stronger deceleration); STABILIZE's pilot mapping
 (RC_CHANNELS_OVERRIDE channels 1-4, 1000..2000 us, lean up to ANGLE_MAX, yaw rate up to
 PILOT_Y_RATE; throttle through Mode::get_pilot_desired_throttle's expo curve, verified),
 overrides lapse after
-RC_OVERRIDE_TIME). Left out: failsafes, spool-up times, auto-disarm, hover learning,
-fences, missions and every mode not listed.
+RC_OVERRIDE_TIME). Left out: failsafes, spool-up/down times, hover learning, fences,
+missions and every mode not listed.
 """
 from __future__ import annotations
 
@@ -70,7 +85,10 @@ from .pos_control import PosControl, PosControlParams, attitude_from_accel
 STABILIZE, GUIDED, LAND, BRAKE = 0, 4, 9, 17
 MODE_NAMES = {STABILIZE: "STABILIZE", GUIDED: "GUIDED", LAND: "LAND", BRAKE: "BRAKE"}
 REQUIRES_POSITION = {GUIDED, BRAKE}
-ALLOWS_ARMING = {STABILIZE, GUIDED}  # ModeLand/ModeBrake::allows_arming return false
+# ArduCopter/mode.h: ModeStabilize::allows_arming true, ModeLand / ModeBrake false;
+# mode_guided.cpp ModeGuided::allows_arming: true for GCS (MAVLink) and scripting arming,
+# from the transmitter only with GUID_OPTIONS bit 0 -- this emulation arms only over MAVLink.
+ALLOWS_ARMING = {STABILIZE, GUIDED}
 
 # MAVLink constants (common.xml)
 MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED = 0, 2, 4, 3
@@ -110,8 +128,16 @@ PARAM_SPECS = {
     "ANGLE_MAX": (3000.0, 4),        # cdeg
     "PILOT_Y_RATE": (202.5, 9),      # deg/s
     "RC_OVERRIDE_TIME": (3.0, 9),    # s
+    "DISARM_DELAY": (10, 2),         # s, INT8 (config.h AUTO_DISARMING_DELAY 10); 0 = off
 }
 INT_TYPES = {1, 2, 3, 4, 5, 6}
+
+
+def _constrain(x: float, lo: float, hi: float) -> float:
+    """AP_Math constrain_float: NaN gives the middle of the range (with an INTERNAL_ERROR)."""
+    if math.isnan(x):
+        return 0.5 * (lo + hi)
+    return min(max(x, lo), hi)
 
 
 @dataclass
@@ -129,8 +155,12 @@ class VehicleTruth:
 class Demand:
     """What the inner loops get. kind: "off" (disarmed), "idle" (armed, motors at ground
     idle: zero thrust and torque), "attitude" (R_d + feed-forward omega_d) or "rates"
-    (omega_d). throttle: normalised thrust 0..1 before angle boost; boost_cos_target: cos
-    of the target thrust angle for angle boost, None = no boost."""
+    (omega_d). throttle: normalised thrust 0..1 before angle boost; boost_cos_target: the
+    cosine angle boost divides by, None = no boost. In ArduPilot that is cos(_thrust_angle)
+    (AC_AttitudeControl_Multi::get_throttle_boosted, local name cos_tilt_target), and
+    _thrust_angle is the CURRENT body lean angle (AC_AttitudeControl::
+    thrust_vector_rotation_angles: "the dot product is used to calculate the current lean
+    angle"), so it is the estimate's R[2, 2] here, not the target's."""
 
     kind: str
     throttle: float = 0.0
@@ -144,8 +174,14 @@ class CopterConfig:
     sysid: int = 1
     compid: int = 1
     require_external_nav: bool = True
+    # AP_VisualOdom.h AP_VISUALODOM_TIMEOUT_MS 300: AP_VisualOdom_Backend::healthy() is
+    # (now - last_update_ms) < 300 (strict); AP_VisualOdom::pre_arm_check -> "VisOdom: not healthy"
     ext_nav_timeout_s: float = 0.3
-    land_detector_s: float = 1.0
+    # AP_NavEKF3 NavEKF3_core::setAidingMode: with no position (and no velocity) fusion the
+    # loss of position aiding becomes critical after posRetryTimeNoVel_ms = 7000 ms
+    # (NavEKF3.cpp); until then the EKF dead-reckons and Copter::position_ok() holds
+    ext_nav_pos_timeout_s: float = 7.0
+    land_detector_s: float = 1.0       # config.h LAND_DETECTOR_TRIGGER_SEC 1.0
     brake_accel: float = 7.5           # BRAKE_MODE_DECEL_RATE 750 cm/s^2
     takeoff_tolerance_m: float = 0.1
     gravity: float = 9.81
@@ -181,6 +217,8 @@ class Copter:
         self._last_throttle = 0.0
         self._need_init = False
         self._timed_out_held = False
+        self._last_R_d: np.ndarray | None = None
+        self._disarm_timer_start: float | None = None
         self._t = 0.0
         self.estimate: VehicleTruth | None = None
 
@@ -201,12 +239,17 @@ class Copter:
         return max(float(self.params["GUID_TIMEOUT"]), 0.1)
 
     def ext_nav_healthy(self, t: float) -> bool:
-        return self._ext is not None and t - self._ext[0] <= self.cfg.ext_nav_timeout_s
+        """AP_VisualOdom_Backend::healthy: a sample less than AP_VISUALODOM_TIMEOUT_MS ago."""
+        return self._ext is not None and t - self._ext[0] < self.cfg.ext_nav_timeout_s
 
     def position_ok(self, t: float) -> bool:
+        """Copter::position_ok as the EKF3 sees external nav: the position stays usable
+        (dead-reckoned) until posRetryTimeNoVel_ms after the last sample (setAidingMode).
+        Left out: EKF variances / innovation checks and the EKF failsafe."""
         if not self.cfg.require_external_nav:
             return True
-        return int(self.params["EK3_SRC1_POSXY"]) == EXT_NAV and self.ext_nav_healthy(t)
+        return (int(self.params["EK3_SRC1_POSXY"]) == EXT_NAV and self._ext is not None
+                and t - self._ext[0] <= self.cfg.ext_nav_pos_timeout_s)
 
     # -- messages ----------------------------------------------------------------------
     def handle(self, msg, t: float) -> None:
@@ -327,6 +370,14 @@ class Copter:
         self._rc_t = t
 
     def _on_set_attitude_target(self, msg, t):
+        """GCS_MAVLINK_Copter::handle_message_set_attitude_target (ArduCopter/GCS_MAVLink_Copter.cpp):
+        GUIDED only; THROTTLE_IGNORE -> ModeGuided::init(true); the quaternion must pass
+        Quaternion::is_unit_length (| |q|^2 - 1 | < 1e-3; ArduPilot does not normalise it,
+        here it is normalised, a difference below that tolerance); body rates all three
+        given or all three ignored, else init(true); thrust through constrain_float
+        ([-1, 1] as thrust with GUID_OPTIONS bit 3, else [0, 1] mapped to a climb rate
+        about 0.5). Emulator-only guard: non-finite body rates -> init(true) (ArduPilot
+        passes them on)."""
         if self.mode != GUIDED:
             return
         m = int(msg.type_mask)
@@ -352,13 +403,11 @@ class Copter:
         else:
             return self._guided_init(t, "SET_ATTITUDE_TARGET: body-rate ignore bits mixed")
         thrust = float(msg.thrust)
-        if not math.isfinite(thrust):
-            return self._guided_init(t, "SET_ATTITUDE_TARGET: thrust not finite")
         use_thrust = bool(int(self.params["GUID_OPTIONS"]) & GUID_OPT_THRUST_AS_THRUST)
         if use_thrust:
-            value = min(max(thrust, -1.0), 1.0)
+            value = _constrain(thrust, -1.0, 1.0)
         else:
-            th = min(max(thrust, 0.0), 1.0)
+            th = _constrain(thrust, 0.0, 1.0)
             if th == 0.5:
                 value = 0.0
             elif th > 0.5:
@@ -379,6 +428,14 @@ class Copter:
         self._last_target_t = t
 
     def _on_set_position_target_local_ned(self, msg, t):
+        """GCS_MAVLINK_Copter::handle_message_set_position_target_local_ned: GUIDED only;
+        frames LOCAL_NED / LOCAL_OFFSET_NED / BODY_NED / BODY_OFFSET_NED (else init(true));
+        FORCE_SET with acceleration not ignored -> init(true); offsets added to the current
+        position for every frame but LOCAL_NED; velocity through sane_vel_or_acc_vector
+        (NaN or any |component| > 1000 -> init(true)); then pos+vel(+acc) -> posvelaccel,
+        vel(+acc) -> velaccel, acc -> accel, pos -> pos, anything else -> init(true).
+        Emulator-only guards: non-finite position or acceleration -> init(true) (ArduPilot
+        checks neither in this handler)."""
         if self.mode != GUIDED:
             return
         frame = int(msg.coordinate_frame)
@@ -414,10 +471,17 @@ class Copter:
             a = to_enu((msg.afx, msg.afy, msg.afz))
             if a is None:
                 return self._guided_init(t, "SET_POSITION_TARGET_LOCAL_NED: acceleration not finite")
+        # ModeGuided::set_yaw_state_rad: a yaw in a BODY_* frame is relative
+        # (AutoYaw::set_fixed_yaw_rad, relative to the current yaw target) and any yaw rate
+        # is then dropped; an absolute yaw with a rate is ANGLE_RATE, a rate alone RATE.
+        # Left out: AutoYaw's slew-rate limit on fixed yaw and the default (no yaw, no rate)
+        # yaw mode from WP_YAW_BEHAVIOR -- here the heading simply holds.
         yaw_target, yaw_rate = None, 0.0
-        if not m & YAW_IGNORE and math.isfinite(float(msg.yaw)):
-            yaw_target = (yaw_now - float(msg.yaw)) if body else math.pi / 2 - float(msg.yaw)
-        if not m & YAW_RATE_IGNORE and math.isfinite(float(msg.yaw_rate)):
+        yaw_given = not m & YAW_IGNORE and math.isfinite(float(msg.yaw))
+        if yaw_given:
+            base = self._yaw_target if self._yaw_target is not None else yaw_now
+            yaw_target = wrap_angle(base - float(msg.yaw)) if body else math.pi / 2 - float(msg.yaw)
+        if not m & YAW_RATE_IGNORE and math.isfinite(float(msg.yaw_rate)) and not (yaw_given and body):
             yaw_rate = -float(msg.yaw_rate)
         if not pos_ign and not vel_ign:
             sub, pt, vt, at = "posvelaccel", p, v, (a if a is not None else np.zeros(3))
@@ -586,6 +650,8 @@ class Copter:
         if not self.armed:
             self.pos.hold(est.p, est.v)
             self._yaw_target = heading(est.R)
+            self._last_throttle, self._last_R_d = 0.0, None
+            self._disarm_timer_start = t
             return Demand("off")
         if self.mode == GUIDED:
             d = self._run_guided(t, dt, est)
@@ -596,22 +662,59 @@ class Copter:
         else:
             d = self._run_stabilize(t, dt, est)
         self._last_throttle = d.throttle
-        return d
+        self._last_R_d = d.R_d
+        self._auto_disarm(t, d)
+        return d if self.armed else Demand("off")
 
     def _land_detector(self, t: float, est: VehicleTruth) -> None:
+        """Copter::update_land_detector (ArduCopter/land_detector.cpp): land_complete once
+        every criterion has held for LAND_DETECTOR_TRIGGER_SEC (1 s) -- motors at their
+        lower limit with the throttle mix at minimum, no lean request above 15 deg
+        (LAND_CHECK_LARGE_ANGLE_CD), attitude error <= 30 deg, filtered acceleration
+        <= 1 m/s^2 (LAND_DETECTOR_ACCEL_MAX), |v_z| < 1 m/s (LAND_DETECTOR_VEL_Z_MAX); any
+        miss restarts the count. Emulated: ground contact stands in for the acceleration
+        and attitude-error checks, and "throttle at or below MOT_THST_HOVER" for the
+        motors' lower limit (the emulated z loop's acceleration clamp never winds the
+        thrust to zero as ArduPilot's z-accel PID does). Left out: LAND_DETECTOR_MAYBE,
+        airmode, rangefinder and weight-on-wheels checks. Clearing: ArduPilot's modes
+        clear land_complete at take-off (angle_control_run, auto take-off); the detector's
+        own fallback is throttle above get_non_takeoff_throttle -- here leaving the ground
+        with positive throttle."""
         if not est.on_ground:
             self._ground_since = None
             if self.armed and self.land_complete and self._last_throttle > 0.0:
                 self.land_complete = False
             return
+        hover = float(self.params["MOT_THST_HOVER"])
+        large_angle_request = (self._last_R_d is not None
+                               and float(self._last_R_d[2, 2]) < math.cos(math.radians(15.0)))
+        criteria = (self._last_throttle <= hover and not large_angle_request
+                    and abs(float(est.v[2])) < 1.0)
+        if not criteria:
+            self._ground_since = None
+            return
         if self._ground_since is None:
             self._ground_since = t
-        hover = float(self.params["MOT_THST_HOVER"])
-        if (not self.land_complete and t - self._ground_since >= self.cfg.land_detector_s
-                and self._last_throttle <= hover):
+        if not self.land_complete and t - self._ground_since >= self.cfg.land_detector_s:
             self.land_complete = True
             self.takeoff_complete = False
             self._text(SEV_INFO, "Land complete")
+
+    def _auto_disarm(self, t: float, d: Demand) -> None:
+        """Copter::auto_disarm_check (ArduCopter/motors.cpp): disarm after DISARM_DELAY s
+        (default 10, config.h AUTO_DISARMING_DELAY; 0 = off) armed with the motors at or
+        below ground idle, the pilot throttle low (ap.throttle_zero) and land_complete.
+        Left out: interlock / emergency-stop halving, sprung-throttle deadband."""
+        delay = min(max(int(self.params["DISARM_DELAY"]), 0), 127)
+        thr_low = self._rc_effective()[2] <= 1000
+        if not (self.armed and delay > 0 and d.kind in ("idle", "off") and thr_low and self.land_complete):
+            self._disarm_timer_start = t
+            return
+        if self._disarm_timer_start is None:
+            self._disarm_timer_start = t
+        if t - self._disarm_timer_start >= delay:
+            self.disarm("DISARMDELAY")
+            self._disarm_timer_start = t
 
     def _idle(self, est) -> Demand:
         self.pos.hold(est.p, est.v)
@@ -622,12 +725,12 @@ class Copter:
     def _pos_demand(self, dt, est, stab_pos_xy=True, stab_vel_xy=True) -> Demand:
         a = self.pos.update(dt, est.p, est.v, stab_pos_xy, stab_vel_xy)
         self._yaw_target = wrap_angle(self._yaw_target + self._yaw_rate * dt)
-        R_d, tilt = attitude_from_accel(a, self._yaw_target, self.pos.params.angle_max, self.cfg.gravity)
+        R_d, _ = attitude_from_accel(a, self._yaw_target, self.pos.params.angle_max, self.cfg.gravity)
         hover = float(self.params["MOT_THST_HOVER"])
         throttle = hover * (self.cfg.gravity + a[2]) / self.cfg.gravity
         return Demand("attitude", throttle=min(max(throttle, 0.0), 1.0), R_d=R_d,
                       omega_d=np.array((0.0, 0.0, self._yaw_rate)),
-                      boost_cos_target=math.cos(tilt) if self.params["ATC_ANGLE_BOOST"] else None)
+                      boost_cos_target=float(est.R[2, 2]) if self.params["ATC_ANGLE_BOOST"] else None)
 
     def _run_guided(self, t, dt, est) -> Demand:
         timed_out = t - self._last_target_t > self.timeout_s()
@@ -680,19 +783,20 @@ class Copter:
             self.pos.init_z(est.p, est.v)
         if R_d is not None:
             self._yaw_target = heading(R_d)
+        # ModeGuided::angle_control_run: thrust -> set_throttle_out(thrust, true, ...), i.e.
+        # with angle boost; climb rate -> D_set_pos_target_from_climb_rate_ms and the z
+        # controller, whose set_throttle_out also boosts. Both divide by the current lean.
         boost = self.params["ATC_ANGLE_BOOST"]
         if use_thrust:
-            throttle = max(thrust, 0.0)
-            cos_target = float(R_d[2, 2]) if R_d is not None else float(est.R[2, 2])
+            throttle = max(thrust, 0.0)   # AP_Motors constrains the throttle to 0..1
         else:
             self.pos.set_climb_rate(climb)
             a = self.pos.update(dt, est.p, est.v)
             hover = float(self.params["MOT_THST_HOVER"])
             throttle = min(max(hover * (self.cfg.gravity + a[2]) / self.cfg.gravity, 0.0), 1.0)
-            cos_target = float(R_d[2, 2]) if R_d is not None else float(est.R[2, 2])
         kind = "rates" if R_d is None else "attitude"
         return Demand(kind, throttle=throttle, R_d=R_d, omega_d=np.array(omega, float),
-                      boost_cos_target=cos_target if boost else None)
+                      boost_cos_target=float(est.R[2, 2]) if boost else None)
 
     def _run_land(self, t, dt, est) -> Demand:
         if self.land_complete:
@@ -724,8 +828,15 @@ class Copter:
         finally:
             self.pos.params = saved
 
+    def _rc_effective(self) -> list:
+        """RC_CHANNELS_OVERRIDE values while fresh (RC_OVERRIDE_TIME), else sticks centred
+        and throttle down."""
+        if self._t - self._rc_t <= float(self.params["RC_OVERRIDE_TIME"]):
+            return self._rc
+        return [1500, 1500, 1000, 1500]
+
     def _run_stabilize(self, t, dt, est) -> Demand:
-        rc = self._rc if t - self._rc_t <= float(self.params["RC_OVERRIDE_TIME"]) else [1500, 1500, 1000, 1500]
+        rc = self._rc_effective()
         norm = [min(max((c - 1500) / 500.0, -1.0), 1.0) for c in rc]
         thr_in = min(max((rc[2] - 1000) / 1000.0, 0.0), 1.0)
         if thr_in <= 0.0 and self.land_complete:
@@ -743,4 +854,4 @@ class Copter:
         throttle = thr_in * (1.0 - expo) + expo * thr_in ** 3
         return Demand("attitude", throttle=min(max(throttle, 0.0), 1.0), R_d=R_d,
                       omega_d=np.array((0.0, 0.0, -yaw_rate_ned)),
-                      boost_cos_target=float(R_d[2, 2]) if self.params["ATC_ANGLE_BOOST"] else None)
+                      boost_cos_target=float(est.R[2, 2]) if self.params["ATC_ANGLE_BOOST"] else None)

@@ -9,8 +9,13 @@ World ENU, body FLU, SI units, rotations body-to-world. What each piece models:
   so with the vehicle's true expo equal to MOT_THST_EXPO the force is thrust_max * t.
   (MOT_SPIN_MIN/MAX offsets are left out: actuator 0 means zero force here.)
 * ``angle_boost`` is AC_AttitudeControl_Multi::get_throttle_boosted (current master):
-  throttle * clamp(10 cos_tilt, 0, 1) / clamp(cos(target thrust angle), 0.1, 1), only
-  while ATC_ANGLE_BOOST = 1.
+  throttle * clamp(10 cos_tilt, 0, 1) / clamp(cos(_thrust_angle), 0.1, 1), only while
+  ATC_ANGLE_BOOST = 1 (default 1). cos_tilt is AHRS cos_pitch * cos_roll; _thrust_angle,
+  although held in a local called cos_tilt_target, is the CURRENT body lean angle
+  (AC_AttitudeControl::thrust_vector_rotation_angles, from attitude_body), so both
+  factors come from the vehicle's attitude, not the target's. Every path that sets the
+  throttle in GUIDED (set_throttle_out(..., apply_angle_boost=true) for thrust, the z
+  controller for climb rates) and STABILIZE boosts.
 * ``AttitudeRateController``: attitude error -> body-rate demand (P, gain ang_p: the same
   meaning as ATC_ANG_*_P, rad/s per rad) plus the target's feed-forward rate, limited to
   rate_max; then a rate PID producing angular acceleration (1/s, 1/s^2 units -- not
@@ -53,10 +58,11 @@ def motor_thrust_fraction(actuator: float, expo_true: float) -> float:
     return (1.0 - expo_true) * a + expo_true * a * a
 
 
-def angle_boost(throttle: float, cos_tilt: float, cos_tilt_target: float) -> float:
-    """ArduPilot's angle boost: throttle * inverted_factor / cos(target thrust angle)."""
+def angle_boost(throttle: float, cos_tilt: float, cos_thrust_angle: float) -> float:
+    """ArduPilot's angle boost: throttle * inverted_factor / cos(_thrust_angle), where
+    _thrust_angle is the current lean (so cos_thrust_angle is normally cos_tilt too)."""
     inverted = min(max(10.0 * cos_tilt, 0.0), 1.0)
-    return throttle * inverted / min(max(cos_tilt_target, 0.1), 1.0)
+    return throttle * inverted / min(max(cos_thrust_angle, 0.1), 1.0)
 
 
 def log_so3(R: np.ndarray) -> np.ndarray:
