@@ -214,3 +214,29 @@ def test_criteria(text, passed, why):
 def test_bad_criteria_are_refused(bad):
     with pytest.raises(ValueError):
         criteria.parse(bad)
+
+
+def test_a_refused_controller_call_is_retried_then_fails():
+    m = Mission(steps('start_trajectory', 'fly'))
+
+    class Flaky(World):
+        refusals = 2
+
+        def tick(self, dt=0.1, **change):
+            self.refuse = {'controller/start'} if self.refusals > 0 else set()
+            n = len(self.calls)
+            super().tick(dt, **change)
+            if len(self.calls) > n and self.refuse:
+                self.refusals -= 1
+    w = Flaky(m)
+    w.o.armed = True
+    for _ in range(20):
+        w.tick()
+    assert w.calls.count('controller/start') == 3 and m.phase == 'fly', m.log
+    m = Mission(steps('start_trajectory', 'fly'))
+    w = World(m, refuse={'controller/start'})
+    w.o.armed = True
+    for _ in range(40):
+        w.tick()
+    assert w.calls.count('controller/start') == 4      # the first call and 3 retries
+    assert m.reason == 'step start_trajectory: controller/start refused: DENIED'

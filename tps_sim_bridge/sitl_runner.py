@@ -8,7 +8,8 @@
 plant, starts ``bag_record`` and the scenario's nodes (tps_sim_bridge.sitl.processes), and
 flies the mission (tps_sim_bridge.sitl.mission) from an in-process rclpy node on the same
 domain: service calls to the bridge and the controller, subscriptions to /clock, the
-bridge's mode/armed/failsafe topics and /diagnostics, and the vehicle odometry. A progress
+bridge's mode/armed/failsafe topics, /diagnostics and its mavlink/odom (the autopilot's
+altitude). A progress
 line (step, sim time, altitude, armed, mode) goes to stderr. Then the bag is closed, every
 node stopped (SIGINT, SIGTERM, SIGKILL), ``flight_report`` writes DIR/report, and the pass
 criteria are judged on its summary plus the mission's results (DIR/result.json).
@@ -118,7 +119,9 @@ def make_runner_node(ctx, vehicle: str):
             n.create_subscription(String, f'{ns}/mavlink/failsafe', lambda m: self.failsafe.append(m.data), events)
             n.create_subscription(String, f'{ns}/controller/status',
                                   lambda m: setattr(self, 'controller_status', m.data), latched)
-            n.create_subscription(Odometry, f'{ns}/odom', self._odom, sensor)
+            # altitude as the autopilot reports it (bridge telemetry, ~10 Hz): cheap to follow, and
+            # it keeps coming while the mocap is out
+            n.create_subscription(Odometry, f'{ns}/mavlink/odom', self._odom, sensor)
             n.create_subscription(DiagnosticArray, '/diagnostics', self._diag, 20)
             self.clients = {}
             self.pending = None    # (name, future or None, since)

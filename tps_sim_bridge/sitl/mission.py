@@ -1,8 +1,8 @@
 """The SITL mission as a state machine on sim time (no rclpy).
 
 The runner feeds :meth:`Mission.update` an :class:`Observation` (sim time from /clock, the
-bridge's latched mode/armed topics, its /diagnostics counters, the vehicle's odometry
-altitude, the failsafe transitions it published) and makes the service calls it returns
+bridge's latched mode/armed topics, its /diagnostics counters, the vehicle's altitude
+(the bridge's mavlink/odom), the failsafe transitions it published) and makes the service calls it returns
 (``std_srvs/Trigger``, names relative to the vehicle namespace); each answer goes back
 through :meth:`Mission.reply`. One call is outstanding at a time.
 
@@ -24,7 +24,9 @@ duration):
 * ``land``: ``controller/land``; at ``z + tolerance_m`` ``mavlink/land``; done when disarmed;
 * ``disarm``: done when disarmed; after ``auto_disarm_s`` still armed: ``mavlink/disarm``.
 
-Safe behaviour on failure: a refused call, a timeout, an unexpected failsafe LAND or a fault
+A refused ``controller/*`` call is repeated up to CONTROLLER_RETRIES times RETRY_S apart (the
+controller refuses while its input is not ok, e.g. one late odometry sample); the bridge
+retries its MAVLink commands itself. Safe behaviour on failure: a refused call, a timeout, an unexpected failsafe LAND or a fault
 window falling outside a ``fly`` step fails the mission with that reason; if the vehicle is
 armed the mission asks for ``mavlink/land`` (unless the failsafe already landed it) and waits
 up to ``SAFE_END_S`` for the disarm before finishing.
@@ -37,6 +39,7 @@ from dataclasses import dataclass, field
 
 RUNNING, PASSED, FAILED = 'running', 'passed', 'failed'
 SAFE_END_S = 60.0
+CONTROLLER_RETRIES, RETRY_S = 3, 0.5   # a refused controller/* call is repeated this often, this far apart
 _FAILSAFE_LAND = re.compile(r'-> (LAND|BRAKE) \(')
 
 
@@ -47,7 +50,7 @@ class Observation:
     armed: bool | None = None
     extnav_sent: int = 0                # bridge diagnostics counters
     setpoints_sent: int = 0
-    altitude: float | None = None       # vehicle z, world ENU (m), from its odometry
+    altitude: float | None = None       # vehicle z, world ENU (m), the autopilot's estimate
     failsafe: tuple = ()                # every failsafe transition text so far, in order
 
 
@@ -57,15 +60,19 @@ class _Run:
     def __init__(self, step, t0):
         self.s, self.t0, self.stage, self.pending, self.error = step, t0, 0, None, None
         self.mark = None
+        self.retries, self.retry_at = CONTROLLER_RETRIES, None
 
     def call(self, name):
         self.pending = name
         return [name]
 
-    def reply(self, name, ok, message):
+    def reply(self, name, ok, message, t):
         self.pending = None
         if ok:
             self.stage += 1
+        elif name.startswith('controller/') and self.retries > 0:
+            self.retries -= 1            # e.g. one stale odometry sample at that instant
+            self.retry_at = t + RETRY_S
         else:
             self.error = f'{name} refused: {message}'
 
@@ -218,7 +225,7 @@ class Mission:
         if run.error:
             self._fail(obs, f'step {step.kind}: {run.error}')
             return self._safe_end(obs)
-        if run.pending:
+        if run.pending or (run.retry_at is not None and obs.t < run.retry_at):
             return []
         calls, done = _poll(run, obs, new_land)
         if not done and obs.t - run.t0 > _limit(step):
@@ -243,7 +250,7 @@ class Mission:
         t = self.last.t if self.last else math.nan
         self._note(t, f'{service}: success={success} {message}')
         if self._run is not None and self._run.pending == service:
-            self._run.reply(service, success, message)
+            self._run.reply(service, success, message, t)
 
     def _safe_end(self, obs):
         if obs.armed is False:
