@@ -178,7 +178,9 @@ def test_mocap_lost_commands_land(sil_factory):
     _hover_with_controller(sil, cli)
     sil.procs['mocap'].stop()                      # odometry ends: no mocap
     assert cli.wait_for(lambda: cli.mode == 'LAND', 10), (cli.failsafe, cli.mode)
-    assert any('-> LAND (no mocap odometry' in f and 'command LAND' in f for f in cli.failsafe), cli.failsafe
+    # the transition is on its own topic: it may arrive after the mode
+    assert cli.wait_for(lambda: any('-> LAND (no mocap odometry' in f and 'command LAND' in f
+                                    for f in cli.failsafe), 5), cli.failsafe
     assert cli.wait_for(lambda: cli.armed is False, 40), (cli.truth[-1], sil.output('plant')[-1500:])
     assert cli.truth[-1][3] < 0.05
 
