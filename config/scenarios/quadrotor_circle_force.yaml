@@ -14,17 +14,25 @@ nodes:
     parameters:
       backend: model
       system: quadrotor
+      clock_rate_hz: 250.0             # /clock goes to every node: half the default's CPU
       ardupilot.GUID_OPTIONS: 8.0      # bit 3: SET_ATTITUDE_TARGET thrust is thrust
       ardupilot.ATC_ANGLE_BOOST: 0.0   # the controller's thrust is already the full force
   mocap:
     executable: mocap_ingest
     params_file: config/mocap_ingest.yaml
+    parameters:
+      # SIL on a shared machine: a descheduled process looks like a mocap outage in sim time
+      # (the plant is paced by the wall clock); these timeouts are 3x config/'s. On hardware
+      # keep config/'s values.
+      stale_timeout_s: 0.3
   controller:
     executable: tps_controller
     params_file: config/controller_quadrotor.yaml
     namespace: /uav1
     parameters:
       output_level: force
+      odom_timeout_s: 0.3              # SIL on a shared machine, as stale_timeout_s above
+      max_future_s: 0.1
   bridge:
     executable: mavlink_bridge
     params_file: config/mavlink_bridge.yaml
@@ -33,6 +41,9 @@ nodes:
       setpoint_path: attitude
       extnav.message: both
       thrust.max_thrust_n: 28.29       # = the plant's vehicle.thrust_max
+      poll_rate_hz: 100.0              # incoming MAVLink: telemetry and ACKs
+      failsafe.mocap_timeout_s: 1.0    # SIL on a shared machine (config/: 0.5)
+      setpoint_max_age_s: 0.3
 mission:
   - {step: wait_heartbeat, timeout_s: 60}
   - {step: wait_external_nav, timeout_s: 30}
@@ -45,7 +56,7 @@ mission:
 record:
   topics: [/uav1/odom, /uav1/setpoint/force, /uav1/controller/state, /uav1/controller/status,
            /uav1/controller/abort, /uav1/tracking_lost, /uav1/mavlink/failsafe, /uav1/mavlink/mode,
-           /uav1/mavlink/armed, /uav1/ground_truth]
+           /uav1/mavlink/armed]
 report:
   settle_time_s: 30.0                  # the in-process figure's window: [30, 40] s
 pass_criteria:

@@ -14,4 +14,4 @@ nodes:
 record:
   topics: [/uav1/odom, /uav1/setpoint/thrust_rates, /uav1/controller/state, /uav1/controller/status,
            /uav1/controller/abort, /uav1/tracking_lost, /uav1/mavlink/failsafe, /uav1/mavlink/mode,
-           /uav1/mavlink/armed, /uav1/ground_truth]
+           /uav1/mavlink/armed]
