@@ -339,6 +339,12 @@ def run(args) -> int:
         run_info['report_exit_code'] = rc
         if rc == 0:
             summary = json.loads((out / 'report' / 'summary.json').read_text())
+        else:
+            tail = (out / 'logs' / 'flight_report.log').read_text(errors='replace').splitlines()[-8:]
+            print(f'tps_sitl: flight_report failed (exit {rc}); its last lines:\n' + '\n'.join(tail),
+                  file=sys.stderr, flush=True)
+    else:
+        print(f'tps_sitl: no bag to report on ({out / "bag"} has no metadata.yaml)', file=sys.stderr)
     m = results.metrics(summary, mres, run_info)
     passed, outcomes = results.judge(scn, m)
     passed = passed and code is None
