@@ -9,7 +9,7 @@ from tps_sim_bridge.sitl.scenario import Fault, Step
 
 def steps(*specs):
     defaults = {'wait_heartbeat': {'timeout_s': 30.0}, 'wait_external_nav': {'timeout_s': 30.0, 'messages': 20},
-                'arm': {'timeout_s': 30.0},
+                'arm': {'timeout_s': 30.0, 'idle_controller': True},
                 'takeoff': {'timeout_s': 30.0, 'z': 1.0, 'tolerance_m': 0.1, 'hold_above_m': 0.3},
                 'start_trajectory': {'timeout_s': 30.0, 'not_before_s': 0.0},
                 'fly': {'duration_s': 10.0, 'expect_failsafe': False},
@@ -44,6 +44,8 @@ class World:
                 self.o.armed = True
             if ok and name == 'mavlink/set_mode/guided':
                 self.o.mode = 'GUIDED'
+            if ok and name == 'controller/land' and (self.o.altitude or 0.0) < 0.1:
+                self.o.controller_status = 'IDLE output=off: landed at z=0.00'
 
 
 def test_nominal_flight_calls_the_services_in_order_and_passes():
@@ -53,9 +55,9 @@ def test_nominal_flight_calls_the_services_in_order_and_passes():
     w.tick(mode='STABILIZE')
     assert m.phase == 'wait_external_nav'
     w.tick(extnav_sent=25)
-    w.tick()                              # arm: guided, arm
-    w.tick()
-    assert w.calls == ['mavlink/set_mode/guided', 'mavlink/arm', 'mavlink/takeoff']
+    for _ in range(4):                    # arm: land (-> IDLE), guided, arm
+        w.tick()
+    assert w.calls == ['controller/land', 'mavlink/set_mode/guided', 'mavlink/arm', 'mavlink/takeoff']
     w.tick(altitude=0.2)
     assert 'controller/hold' not in w.calls          # below hold_above_m
     w.tick(altitude=0.5, setpoints_sent=0)
@@ -87,7 +89,7 @@ def test_nominal_flight_calls_the_services_in_order_and_passes():
 def test_refused_arm_fails_naming_the_service_and_does_not_land_a_disarmed_vehicle():
     m = Mission(steps('arm', 'takeoff'))
     w = World(m, refuse={'mavlink/arm'})
-    for _ in range(3):
+    for _ in range(5):
         w.tick()
     assert m.state == FAILED
     assert m.reason == 'step arm: mavlink/arm refused: DENIED'
@@ -112,14 +114,16 @@ def test_timeout_fails_and_an_armed_vehicle_is_asked_to_land_then_waited_for():
 def test_unexpected_failsafe_fails_and_leaves_the_landing_to_the_autopilot():
     m = Mission(steps('arm', 'start_trajectory', ('fly', {'duration_s': 10.0}), 'land'))
     w = World(m)
-    for _ in range(5):
+    for _ in range(7):
         w.tick()
     assert m.phase == 'fly'
     w.failsafe.append('flight: ACTIVE -> LAND (mocap tracking lost) -> command LAND')
     w.tick()
     assert m.phase == 'safe_end'
     assert 'failsafe during fly' in m.reason and 'mocap tracking lost' in m.reason
-    assert 'mavlink/land' not in w.calls and 'controller/land' not in w.calls
+    n = len(w.calls)
+    w.tick()
+    assert w.calls[n:] == [] and 'mavlink/land' not in w.calls   # the autopilot lands on its own
     w.tick(armed=False)
     assert m.state == FAILED and m.results()['failsafe_land']
 
@@ -179,8 +183,8 @@ def test_safe_end_gives_up_after_its_limit():
     m = Mission(steps(('arm', {'timeout_s': 1.0})))
     w = World(m, refuse={'mavlink/set_mode/guided'})
     w.o.armed = True     # armed but GUIDED refused
-    w.tick()
-    w.tick()
+    for _ in range(4):
+        w.tick()
     assert m.phase == 'safe_end' and w.calls[-1] == 'mavlink/land'
     w.tick(dt=SAFE_END_S + 1)
     assert m.state == FAILED and 'still armed' in m.reason

@@ -84,7 +84,7 @@ def test_base_merges_mappings_and_replaces_lists(tmp_path):
     assert scn.mission == base.mission                 # inherited
     assert '/uav1/setpoint/thrust_rates' in scn.record_topics and '/uav1/setpoint/force' not in scn.record_topics
     ctrl = next(n for n in scn.nodes if n.name == 'controller')
-    assert ctrl.parameters == {'output_level': 'thrust_rates'}
+    assert ctrl.parameters == {'output_level': 'thrust_rates', 'odom_timeout_s': 0.3, 'max_future_s': 0.1}
     assert ctrl.params_file == 'config/controller_quadrotor.yaml'   # merged key by key
     a, b = tmp_path / 'a.yaml', tmp_path / 'b.yaml'
     a.write_text('base: b.yaml\n')

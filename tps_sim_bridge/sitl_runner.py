@@ -145,6 +145,7 @@ def make_runner_node(ctx, vehicle: str):
         def observation(self):
             self.obs.t = self.t
             self.obs.failsafe = tuple(self.failsafe)
+            self.obs.controller_status = self.controller_status
             return self.obs
 
         def call(self, name):

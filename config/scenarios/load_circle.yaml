@@ -50,8 +50,7 @@ mission:
   - {step: wait_heartbeat, timeout_s: 60}
   - {step: wait_external_nav, timeout_s: 30}
   - {step: arm, timeout_s: 20}
-  # the load hangs 0.9 m below: hold once it is off the ground (vehicle above 1.2 m)
-  - {step: takeoff, z: 1.4, hold_above_m: 1.2, timeout_s: 30}
+  - {step: takeoff, z: 1.4, timeout_s: 30}
   - {step: start_trajectory}
   - {step: fly, duration_s: 40}
   - {step: land, timeout_s: 40}

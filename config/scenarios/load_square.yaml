@@ -19,7 +19,7 @@ mission:
   - {step: wait_heartbeat, timeout_s: 60}
   - {step: wait_external_nav, timeout_s: 30}
   - {step: arm, timeout_s: 20}
-  - {step: takeoff, z: 1.4, hold_above_m: 1.2, timeout_s: 30}
+  - {step: takeoff, z: 1.4, timeout_s: 30}
   - {step: start_trajectory}
   - {step: fly, duration_s: 55}
   - {step: land, timeout_s: 40}

@@ -51,8 +51,7 @@ mission:
   - {step: wait_heartbeat, timeout_s: 60}
   - {step: wait_external_nav, timeout_s: 30}
   - {step: arm, timeout_s: 20}
-  # the vehicle flies 0.5 m above the load: hold once the load hangs (vehicle above 1.3 m)
-  - {step: takeoff, z: 1.5, hold_above_m: 1.3, timeout_s: 30}
+  - {step: takeoff, z: 1.5, timeout_s: 30}
   - {step: start_trajectory}
   - {step: fly, duration_s: 40}
   - {step: land, timeout_s: 40}

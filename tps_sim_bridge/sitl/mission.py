@@ -11,10 +11,13 @@ duration):
 
 * ``wait_heartbeat``: the bridge published the autopilot's mode (a HEARTBEAT came);
 * ``wait_external_nav``: the bridge sent ``messages`` external-nav messages;
-* ``arm``: ``mavlink/set_mode/guided``, ``mavlink/arm`` (done on its ACK: see ``_poll``);
+* ``arm``: with ``idle_controller`` (default) first ``controller/land`` until the controller
+  reports IDLE (on the ground it held where it first saw the vehicle, and those ground-hold
+  setpoints, once forwarded, would start ArduCopter's motors and clear the landed state its
+  NAV_TAKEOFF needs); then ``mavlink/set_mode/guided``, ``mavlink/arm`` (done on its ACK);
 * ``takeoff``: ``mavlink/takeoff`` (the bridge's ``takeoff_altitude_m`` = ``z``); above
-  ``hold_above_m`` (0.3 z) ``controller/hold`` (re-anchors the controller's hold, which was
-  on the ground); done at ``z - tolerance_m`` once the bridge forwards setpoints again (it
+  ``hold_above_m`` (default ``z - tolerance_m``) ``controller/hold``: from then on the
+  controller flies; done at ``z - tolerance_m`` once the bridge forwards setpoints (it
   withholds them while ArduPilot's take-off climbs);
 * ``hold``: ``controller/hold``;  ``start_trajectory``: ``controller/start`` at sim time
   ``not_before_s`` or later (keeps fault windows and the flight on a fixed sim-time plan);
@@ -52,6 +55,7 @@ class Observation:
     setpoints_sent: int = 0
     altitude: float | None = None       # vehicle z, world ENU (m), the autopilot's estimate
     failsafe: tuple = ()                # every failsafe transition text so far, in order
+    controller_status: str = ''         # tps_controller's controller/status (latched)
 
 
 class _Run:
@@ -68,6 +72,8 @@ class _Run:
 
     def reply(self, name, ok, message, t):
         self.pending = None
+        if name == 'controller/land' and self.s.kind == 'arm' and 'IDLE' in message:
+            ok = True                    # "not flying (IDLE): nothing to land": idle already
         if ok:
             self.stage += 1
         elif name.startswith('controller/') and self.retries > 0:
@@ -91,8 +97,18 @@ def _poll(run: _Run, obs: Observation, new_land: bool):
         return [], obs.extnav_sent >= s.messages
     if k == 'arm':
         if run.stage == 0:
+            if not s.idle_controller:
+                run.stage = 2
+            else:
+                return run.call('controller/land'), False
+        if run.stage == 1:   # IDLE: no setpoints until controller/hold in the take-off
+            if obs.controller_status.startswith('IDLE'):
+                run.stage = 2
+            else:
+                return [], False
+        if run.stage == 2:
             return run.call('mavlink/set_mode/guided'), False
-        if run.stage == 1:
+        if run.stage == 3:
             return run.call('mavlink/arm'), False
         # done on the ACK, not on the armed flag of the next HEARTBEAT (up to 1 s later): from
         # that heartbeat on the bridge forwards the controller's ground-hold setpoints, and a

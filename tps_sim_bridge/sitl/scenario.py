@@ -58,7 +58,7 @@ _T = ('pos', 30.0)
 STEPS = {
     'wait_heartbeat': {'timeout_s': _T},
     'wait_external_nav': {'timeout_s': _T, 'messages': ('pos', 20)},
-    'arm': {'timeout_s': _T},
+    'arm': {'timeout_s': _T, 'idle_controller': ('bool', True)},
     'takeoff': {'timeout_s': _T, 'z': ('pos', None), 'tolerance_m': ('pos', 0.1),
                 'hold_above_m': ('pos', None)},
     'hold': {'timeout_s': _T},
@@ -242,7 +242,7 @@ def _steps(path, raw):
             else:
                 args[key] = _number(path, f'{where}.{key}', v, kind_)
         if kind == 'takeoff':
-            args.setdefault('hold_above_m', 0.3 * args['z'])
+            args.setdefault('hold_above_m', args['z'] - args['tolerance_m'])
             if args['hold_above_m'] >= args['z']:
                 _fail(path, f'{where}.hold_above_m', f"must be below z = {args['z']}")
         out.append(Step(kind, args))
