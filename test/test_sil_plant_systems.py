@@ -53,3 +53,17 @@ def test_bad_push_and_unknown_system_are_named(ros_env):
         build(ros_env, 'realism.pushes:=["1.0 cable 1 0 0"]')
     with pytest.raises(BadParameter, match="backend"):
         build(ros_env, 'system:=two_quad_load')
+
+
+def test_battery_sag_is_reported_in_telemetry(ros_env):
+    node, ctx = build(ros_env, 'realism.battery_sag:=true', 'battery.capacity_mah:=5100.0')
+    try:
+        plant = node.plant
+        v0 = plant.battery_state()[0]
+        plant.thrust = 14.0  # as if hovering: the pack is drawn through the realism chain
+        for _ in range(1200):
+            plant.backend.step(plant.dt, 14.0, [0.0, 0.0, 0.0])
+        v1, current, used, remaining = plant.battery_state()
+        assert current > 5.0 and v1 < v0 and used > 0.0 and remaining < 100.0
+    finally:
+        close(node, ctx)

@@ -71,6 +71,12 @@ class SilPlant:
         return VehicleTruth(s.p, s.v, s.R, s.omega, bool(self.backend.on_ground))
 
     def battery_state(self) -> tuple[float, float, float, float]:
+        """(voltage V, current A, consumed mAh, remaining %) for SYS_STATUS/BATTERY_STATUS:
+        the realism chain's sagging pack when the backend has one, else the constant model."""
+        pack = getattr(self.backend, "battery", None)
+        if pack is not None:
+            used = (pack.params.soc0 - pack.soc) * pack.params.capacity_ah * 1000.0
+            return pack.voltage, pack.current, used, 100.0 * pack.soc
         b = self.battery
         current = b.hover_current_a * self.thrust / self.weight_n
         remaining = max(0.0, 100.0 * (1.0 - self.consumed_mah / b.capacity_mah))

@@ -97,7 +97,9 @@ _STRINGS = [
     ('inner.attitude_model', 'pid', "attitude loop: 'pid' or 'first_order' ((2.5.26))"),
 ]
 _BOOLS = [('mavlink.require_external_nav', True,
-           'arming/position need EK3_SRC1_POSXY=6 and fresh VISION_POSITION_ESTIMATE/ODOMETRY')]
+           'arming/position need EK3_SRC1_POSXY=6 and fresh VISION_POSITION_ESTIMATE/ODOMETRY'),
+          ('realism.battery_sag', False,
+           'a sagging LiPo (plant.realism.BatteryParams, battery.capacity_mah) scales thrust and is reported')]
 _ARRAYS = [
     ('vehicle.inertia', [0.0347563, 0.0458929, 0.0977], 'principal inertia (kg m^2)'),
     ('vehicle.torque_max', [2.0, 2.0, 0.5], 'body torque limits (N m)'),
@@ -218,7 +220,7 @@ def make_node_class():
         def _build_plant(self):
             from tps_sim_bridge.plant.backends import make_backend
             from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
-            from tps_sim_bridge.plant.realism import RealismParams, VehicleRealism, Wind
+            from tps_sim_bridge.plant.realism import BatteryParams, RealismParams, VehicleRealism, Wind
             from tps_sim_bridge.sil_plant import BatteryModel, SilPlant
             p = self.p
             name = p['vehicle_name']
@@ -240,8 +242,9 @@ def make_node_class():
             if p['realism.wind_drag'] > 0.0:
                 wind = Wind(mean=tuple(p['realism.wind_mean']), drag={name: p['realism.wind_drag']})
             try:
+                pack = BatteryParams(capacity_ah=p['battery.capacity_mah'] / 1000.0) if p['realism.battery_sag'] else None
                 backend = VehicleRealism(backend, RealismParams(
-                    motor_time_constant=p['realism.motor_time_constant'],
+                    motor_time_constant=p['realism.motor_time_constant'], battery=pack,
                     thrust_disturbance=p['realism.thrust_disturbance'], wind=wind, pushes=p['realism.pushes']))
             except ValueError as e:
                 raise BadParameter('realism', str(e)) from None
