@@ -244,3 +244,17 @@ def test_a_refused_controller_call_is_retried_then_fails():
         w.tick()
     assert w.calls.count('controller/start') == 4      # the first call and 3 retries
     assert m.reason == 'step start_trajectory: controller/start refused: DENIED'
+
+
+def test_arm_proceeds_when_the_controller_withholds_on_a_slack_cable():
+    m = Mission(steps('arm'))
+    w = World(m, refuse={'controller/land'})
+    orig = m.reply
+    m.reply = lambda name, ok, msg: orig(name, ok, 'cannot land: controller error: cable constraint violated'
+                                         if not ok else msg)
+    w.o.controller_status = 'HOLD output=off: output withheld: controller error: cable constraint violated'
+    for _ in range(5):
+        w.tick()
+    assert w.calls == ['controller/land', 'mavlink/set_mode/guided', 'mavlink/arm']
+    w.tick()
+    assert m.state == PASSED

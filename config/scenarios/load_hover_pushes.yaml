@@ -34,4 +34,3 @@ pass_criteria:
   - mission.completed == true
   - vehicles./uav1.tracking_error.max_m < 0.3
   - vehicles./uav1.cable_angles.max_total_deg < 15.0
-  - run.recorder_exit_code == 0

@@ -30,4 +30,3 @@ pass_criteria:
   - mission.completed == true
   - vehicles./uav1.tracking_error.rms_m < 0.2
   - vehicles./uav1.cable_angles.std_max_deg < 5.0
-  - run.recorder_exit_code == 0

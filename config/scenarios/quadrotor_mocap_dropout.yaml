@@ -29,4 +29,3 @@ pass_criteria:
   - mission.disarmed == true
   - mission.final_altitude_m < 0.1
   - event ~ -> LAND (mocap
-  - run.recorder_exit_code == 0

@@ -12,9 +12,11 @@ duration):
 * ``wait_heartbeat``: the bridge published the autopilot's mode (a HEARTBEAT came);
 * ``wait_external_nav``: the bridge sent ``messages`` external-nav messages;
 * ``arm``: with ``idle_controller`` (default) first ``controller/land`` until the controller
-  reports IDLE (on the ground it held where it first saw the vehicle, and those ground-hold
-  setpoints, once forwarded, would start ArduCopter's motors and clear the landed state its
-  NAV_TAKEOFF needs); then ``mavlink/set_mode/guided``, ``mavlink/arm`` (done on its ACK);
+  reports ``output=off`` (IDLE, or withholding: a load controller does so on a slack cable).
+  On the ground it held where it first saw the vehicle, and those ground-hold setpoints,
+  once forwarded, would start ArduCopter's motors and clear the landed state NAV_TAKEOFF
+  needs. Then ``mavlink/set_mode/guided``, ``mavlink/arm``; done when the bridge reports
+  armed;
 * ``takeoff``: ``mavlink/takeoff`` (the bridge's ``takeoff_altitude_m`` = ``z``); above
   ``hold_above_m`` (default ``z - tolerance_m``) ``controller/hold``: from then on the
   controller flies; done at ``z - tolerance_m`` once the bridge forwards setpoints (it
@@ -72,8 +74,11 @@ class _Run:
 
     def reply(self, name, ok, message, t):
         self.pending = None
-        if name == 'controller/land' and self.s.kind == 'arm' and 'IDLE' in message:
-            ok = True                    # "not flying (IDLE): nothing to land": idle already
+        if name == 'controller/land' and self.s.kind == 'arm' and not ok:
+            if 'IDLE' in message:        # "not flying (IDLE): nothing to land": idle already
+                ok = True
+            elif message.startswith('cannot land'):
+                ok = True                # its input is not ok: it withholds (output=off)
         if ok:
             self.stage += 1
         elif name.startswith('controller/') and self.retries > 0:
@@ -102,7 +107,7 @@ def _poll(run: _Run, obs: Observation, new_land: bool):
             else:
                 return run.call('controller/land'), False
         if run.stage == 1:   # IDLE: no setpoints until controller/hold in the take-off
-            if obs.controller_status.startswith('IDLE'):
+            if ' output=off' in obs.controller_status:
                 run.stage = 2
             else:
                 return [], False
@@ -110,10 +115,9 @@ def _poll(run: _Run, obs: Observation, new_land: bool):
             return run.call('mavlink/set_mode/guided'), False
         if run.stage == 3:
             return run.call('mavlink/arm'), False
-        # done on the ACK, not on the armed flag of the next HEARTBEAT (up to 1 s later): from
-        # that heartbeat on the bridge forwards the controller's ground-hold setpoints, and a
-        # positive thrust in GUIDED clears ArduCopter's land_complete, which NAV_TAKEOFF needs
-        return [], True
+        # and the bridge has seen the armed HEARTBEAT: a take-off requested before that is not
+        # protected by its take-off hold (it would forward setpoints at once)
+        return [], obs.armed is True
     if k == 'takeoff':
         if run.stage == 0:
             return run.call('mavlink/takeoff'), False
