@@ -32,6 +32,7 @@ test: venv
 # the Fig 2.10 slung-load flight through every node (tps_sitl picks its own free domain id)
 demo: venv
 	mkdir -p $(ROS_HOME_DIR)
+	rm -rf out/demo
 	$(ROS_ENV) $(PY) -m tps_sim_bridge.sitl_runner run config/scenarios/slung_load_circle.yaml --out out/demo
 
 # the quadrotor circle with controller and plant in one process (no ROS)

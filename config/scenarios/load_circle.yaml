@@ -5,7 +5,7 @@
 #   tps_sitl run config/scenarios/load_circle.yaml
 description: 2.5.7 load circle, saturated law
 vehicle: uav1
-real_time_factor: 2.0
+real_time_factor: 1.0
 nodes:
   plant:
     executable: sil_plant

@@ -6,7 +6,7 @@
 #   tps_sitl run config/scenarios/quadrotor_circle_force.yaml
 description: quadrotor circle, force level -> attitude + thrust setpoints
 vehicle: uav1
-real_time_factor: 2.0
+real_time_factor: 1.0
 nodes:
   plant:
     executable: sil_plant

@@ -5,7 +5,7 @@
 #   tps_sitl run config/scenarios/slung_load_circle.yaml        (what `make demo` runs)
 description: Fig 2.10 slung-load circle with a 0.2 N thrust disturbance
 vehicle: uav1
-real_time_factor: 2.0
+real_time_factor: 1.0
 nodes:
   plant:
     executable: sil_plant
