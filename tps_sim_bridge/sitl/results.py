@@ -48,12 +48,20 @@ def text(scn, m: dict, outcomes: list, passed: bool, out_dir) -> str:
                      + (f', latency median {1e3 * lat["median_s"]:.1f} ms, p99 {1e3 * lat["p99_s"]:.1f} ms'
                         if lat else ''))
     ev = m.get('events') or []
+    if 'events' not in m:
+        ev = []
+        L.append('events: the report is missing; the mission log is in result.json')
     fs = [e for e in ev if 'failsafe' in e.get('topic', '')]
-    L.append(f'events: {len(ev)} in the report ({len(fs)} failsafe)')
+    if 'events' in m:
+        L.append(f'events: {len(ev)} in the report ({len(fs)} failsafe)')
     for e in fs[:6]:
         L.append(f'  {e["t"]:8.3f} s {e["text"]}')
     for o in outcomes:
         L.append(f'[{"PASS" if o.passed else "FAIL"}] {o.criterion.text}: {o.message}')
-    L.append(f'report: {out_dir}/report/summary.md (plots in {out_dir}/report/), bag {out_dir}/bag, '
-             f'logs {out_dir}/logs/')
+    if run.get('report_exit_code') == 0:
+        L.append(f'report: {out_dir}/report/summary.md (plots in {out_dir}/report/), bag {out_dir}/bag, '
+                 f'logs {out_dir}/logs/')
+    else:
+        L.append(f'report: not written (flight_report exit {run.get("report_exit_code")}: '
+                 f'{out_dir}/logs/flight_report.log); bag {out_dir}/bag, logs {out_dir}/logs/')
     return '\n'.join(L)
