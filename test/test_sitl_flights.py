@@ -7,6 +7,9 @@ test stays near a minute of wall time: 25 s of trajectory, metrics after 15 s (t
 in-process figures are over [30, 40] s; these laws settle within ~5 s, see
 test_core_quadrotor / test_core_slung_load).
 
+They fly at real-time factor 1 (TPS_SITL_TEST_SPEED overrides): at 2 the five processes
+saturate this 2-core machine and a descheduled mocap_ingest starves the failsafe ladder.
+
 Tolerances against the in-process simulation (README "Results"): the SITL loop adds what the
 in-process one leaves out -- ArduCopter's attitude and rate loops between the force/rate
 command and the motors (the thesis assumes the attitude follows instantly at the force
