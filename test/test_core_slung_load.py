@@ -201,3 +201,17 @@ def test_reference_needing_a_slack_cable_is_refused_before_flight():
     ok = SlungLoadController(PRM, FIG_2_10)
     # a 1 m circle at 0.1 rev/s: tension m |g e3 + p''| = m sqrt(g^2 + (r w^2)^2) >= m g
     assert ok.min_reference_tension == pytest.approx(PRM.m * math.hypot(9.81, (2 * math.pi / 10) ** 2), rel=1e-9)
+
+
+def test_estimator_does_not_integrate_over_a_gap():
+    """After 3 s without updates (e.g. a slack cable during take-off) b_hat moves by at most
+    one max_estimator_step of the last rate, not by 3 s of it."""
+    ctrl = SlungLoadController(PRM, trajectories.Hover((0, 0, 0)))
+    p = np.zeros(3)
+    P = p + PRM.L * np.array((0.3, 0.0, 1.0)) / np.linalg.norm((0.3, 0.0, 1.0))  # swinging: y != 0
+    ctrl.update(0.0, P, np.zeros(3), p, np.zeros(3))
+    b1 = ctrl.update(0.005, P, np.zeros(3), p, np.zeros(3)).b_hat
+    rate = (b1 - 0.0) / 0.005
+    assert abs(rate) > 1e-3
+    b2 = ctrl.update(3.005, P, np.zeros(3), p, np.zeros(3)).b_hat
+    assert abs(b2 - b1) <= abs(rate) * 1.5 * ctrl.max_estimator_step

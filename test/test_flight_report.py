@@ -167,8 +167,8 @@ def test_synchronization_of_two_agents(tmp_path, console_script):
 def test_cable_plot_of_a_flight_that_ends_before_settling(tmp_path, console_script):
     """An aborted flight has no cable sample after the settling time: the report still
     writes every plot, with the std given as n/a (it once crashed on a None)."""
-    from tps_sim_bridge.bags.report import _deg
-    assert _deg(None) == "n/a" and _deg(float("nan")) == "n/a" and _deg(1.234) == "1.23 deg"
+    assert metrics.format_deg(None) == "n/a" and metrics.format_deg(float("nan")) == "n/a"
+    assert metrics.format_deg(1.234) == "1.23 deg"
     bag = fb.write(tmp_path / 'flight')
     r = Proc([console_script('flight_report'), bag, '--out', tmp_path / 'out', '--settle-time', '1000'],
              env=None).wait(120)

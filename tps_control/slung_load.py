@@ -138,18 +138,20 @@ class SlungLoadController:
 
     ``estimator=None`` flies without disturbance estimation (b_hat = 0). ``cable_tolerance``
     (m): a measured |P - p| further than this from L is reported as a ControllerInputError
-    (mocap glitch or a slack cable), not flown.
+    (mocap glitch or a slack cable), not flown. Between two updates b_hat advances by the
+    elapsed time, at most ``max_estimator_step`` (s).
     """
 
     def __init__(self, params: SlungLoadParams, trajectory: Trajectory, tps: TPSController | None = None,
                  estimator: ThrustDisturbanceEstimator | None | str = "default",
-                 cable_tolerance: float = 0.05):
+                 cable_tolerance: float = 0.05, max_estimator_step: float = 0.05):
         self.params = params
         self.trajectory = trajectory
         self.tps = tps if tps is not None else TPSController()
         self.estimator = ThrustDisturbanceEstimator() if estimator == "default" else estimator
         self.cable_tolerance = positive("cable_tolerance", cable_tolerance)
         self._g_e3 = params.gravity * _E3
+        self.max_estimator_step = positive("max_estimator_step", max_estimator_step)
         self._t_last: float | None = None
         self._y_last = 0.0
         # one loop of a periodic reference, a minute otherwise (use check_reference for more)
@@ -169,7 +171,9 @@ class SlungLoadController:
             )
         est = self.estimator
         if est is not None and self._t_last is not None:  # b_hat over the last hold interval
-            est.advance(t - self._t_last, self._y_last)
+            # A longer gap (an outage, a refused state, output withheld) is not integrated
+            # over: y belongs to a force that was not held that long.
+            est.advance(min(t - self._t_last, self.max_estimator_step), self._y_last)
         self._t_last = t
         b_hat = est.b_hat if est is not None else 0.0
         ref = self.trajectory.sample(t)

@@ -106,3 +106,8 @@ def spans(t: np.ndarray, flag: np.ndarray) -> list[tuple[float, float]]:
     if start is not None:
         out.append((float(start), float(last)))
     return out
+
+
+def format_deg(x) -> str:
+    """A figure in degrees, or 'n/a' when there is none (None or NaN: no sample to judge)."""
+    return "n/a" if x is None or not math.isfinite(x) else f"{x:.2f} deg"

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .extract import Flight  # noqa: E402
+from .metrics import format_deg  # noqa: E402
 from .shadow import REF_LABELS  # noqa: E402
 
 DPI = 110
@@ -160,11 +161,6 @@ def position_error(fl, ns, arrays, summary, out) -> Path | None:
     return _save(fig, out, f"position_error_{_ns_name(ns)}.png")
 
 
-def _deg(x) -> str:
-    """A std in degrees, or 'n/a' when the summary has none (no sample after settling)."""
-    return "n/a" if x is None or not np.isfinite(x) else f"{x:.2f} deg"
-
-
 def cable_angles(fl, ns, arrays, summary, out) -> Path | None:
     a = arrays["vehicles"][ns].get("cable")
     if a is None:
@@ -172,8 +168,8 @@ def cable_angles(fl, ns, arrays, summary, out) -> Path | None:
     cb = summary["vehicles"][ns]["cable_angles"]
     fig, ax = plt.subplots(figsize=(10, 4))
     tg, deg = _gapped(a["t"], np.degrees(a["angles"]))
-    ax.plot(tg, deg[:, 0], lw=1.0, label=f"swing x (std {_deg(cb['std_x_deg'])})")
-    ax.plot(tg, deg[:, 1], lw=1.0, label=f"swing y (std {_deg(cb['std_y_deg'])})")
+    ax.plot(tg, deg[:, 0], lw=1.0, label=f"swing x (std {format_deg(cb['std_x_deg'])})")
+    ax.plot(tg, deg[:, 1], lw=1.0, label=f"swing y (std {format_deg(cb['std_y_deg'])})")
     ax.plot(tg, deg[:, 2], "k", lw=0.8, alpha=0.6, label="from vertical")
     ax.axvline(cb["from_s"], color="k", lw=0.8, ls=":")
     return _finish(fig, ax, summary["events"], "cable angle (deg)",

@@ -1,6 +1,7 @@
 """A run's outcome (no rclpy): metrics = report summary + mission + run, criteria, text."""
 from __future__ import annotations
 
+from ..bags.metrics import format_deg
 from . import criteria as _criteria
 
 
@@ -36,7 +37,7 @@ def text(scn, m: dict, outcomes: list, passed: bool, out_dir) -> str:
                      f'RMS {_mm(tr["rms_m"])}, max {_mm(tr["max_m"])} ({tr["samples"]} samples)')
         cb = v.get('cable_angles')
         if cb:
-            L.append(f'{ns}: cable angle std x {cb["std_x_deg"]:.2f} deg, y {cb["std_y_deg"]:.2f} deg')
+            L.append(f'{ns}: cable angle std x {format_deg(cb["std_x_deg"])}, y {format_deg(cb["std_y_deg"])}')
         es = v.get('estimator')
         if es:
             L.append(f'{ns}: b_hat final {[round(b, 4) for b in es["final_b_hat"]]} N'
