@@ -42,9 +42,11 @@ def spin_until_signalled(node, executor, signals: StopSignals) -> int:
 
 
 def run_node(name: str, make_node: Callable, bad_parameter: tuple, args: Optional[list] = None,
-             body: Callable = spin_until_signalled) -> int:
+             body: Callable = spin_until_signalled, start_failures: Optional[dict] = None) -> int:
     """Run ``make_node()`` until SIGINT/SIGTERM (or until ``body(node, executor, signals)``
-    returns an exit code); errors of the ``bad_parameter`` types exit 2 with their message."""
+    returns an exit code); errors of the ``bad_parameter`` types exit 2 with their message,
+    those of ``start_failures`` {error type: exit code} with theirs."""
+    failures = {t: EXIT_BAD_PARAMETER for t in bad_parameter} | dict(start_failures or {})
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -56,10 +58,10 @@ def run_node(name: str, make_node: Callable, bad_parameter: tuple, args: Optiona
     try:
         try:
             node = make_node()
-        except bad_parameter as err:
+        except tuple(failures) as err:
             print(f"{name}: {err}", file=sys.stderr, flush=True)
             rclpy.logging.get_logger(name).fatal(str(err))
-            return EXIT_BAD_PARAMETER
+            return next(code for t, code in failures.items() if isinstance(err, t))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         return body(node, executor, signals)

@@ -13,11 +13,12 @@ Exit codes: 0 after SIGINT/SIGTERM, 2 invalid or missing parameter (the message 
 from __future__ import annotations
 
 import math
-import signal
 import statistics
 import sys
 import time
 from typing import List, Optional
+
+from tps_control.node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node, spin_until_signalled  # noqa: F401
 
 from .bridge import commands, extnav, preflight, setpoints
 from .bridge.config import BOOL, DOUBLE, DOUBLE_ARRAY, INT, REQUIRED, SPECS, STRING, ConfigError, load
@@ -25,7 +26,7 @@ from .bridge.failsafe import Inputs, Ladder
 from .bridge.link import Link, LinkError, mavlink, read_signing_key
 
 NODE_NAME = "mavlink_bridge"
-EXIT_OK, EXIT_BAD_PARAMETER, EXIT_LINK = 0, 2, 3
+EXIT_LINK = 3
 SEVERITY = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warning", 5: "info", 6: "info", 7: "debug"}
 MAV_STATE = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE", 5: "CRITICAL",
              6: "EMERGENCY", 7: "POWEROFF", 8: "FLIGHT_TERMINATION"}
@@ -509,56 +510,17 @@ def make_node_class():
     return MavlinkBridge, rclpy
 
 
-class _Signals:
-    def __init__(self):
-        self.count = 0
-        self._old = {}
-
-    def _handler(self, signum, frame):
-        self.count += 1
-
-    def install(self):
-        for s in (signal.SIGINT, signal.SIGTERM):
-            self._old[s] = signal.signal(s, self._handler)
-
-    def restore(self):
-        for s, h in self._old.items():
-            signal.signal(s, h)
+def _spin(node, executor, signals) -> int:
+    try:
+        return spin_until_signalled(node, executor, signals)
+    finally:
+        node.link.close()
 
 
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``mavlink_bridge``; takes the usual ``--ros-args ...``."""
-    MavlinkBridge, rclpy = make_node_class()
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    sig = _Signals()
-    sig.install()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = executor = None
-    try:
-        try:
-            node = MavlinkBridge()
-        except ConfigError as err:
-            print(f"{NODE_NAME}: invalid {err}", file=sys.stderr, flush=True)
-            return EXIT_BAD_PARAMETER
-        except LinkError as err:
-            print(f"{NODE_NAME}: {err}", file=sys.stderr, flush=True)
-            return EXIT_LINK
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while sig.count == 0:
-            executor.spin_once(timeout_sec=0.05)
-        return EXIT_OK
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.link.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        sig.restore()
+    MavlinkBridge, _ = make_node_class()
+    return run_node(NODE_NAME, MavlinkBridge, (ConfigError,), args, _spin, {LinkError: EXIT_LINK})
 
 
 if __name__ == "__main__":

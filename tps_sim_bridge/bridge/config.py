@@ -22,7 +22,7 @@ DOUBLE, INT, BOOL, STRING, DOUBLE_ARRAY = "double", "integer", "bool", "string",
 
 class ConfigError(ValueError):
     def __init__(self, name: str, reason: str):
-        super().__init__(f"parameter '{name}': {reason}")
+        super().__init__(f"invalid parameter '{name}': {reason}")
         self.name = name
 
 
