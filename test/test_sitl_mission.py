@@ -12,6 +12,7 @@ def steps(*specs):
                 'arm': {'timeout_s': 30.0, 'idle_controller': True},
                 'takeoff': {'timeout_s': 30.0, 'z': 1.0, 'tolerance_m': 0.1, 'hold_above_m': 0.3},
                 'start_trajectory': {'timeout_s': 30.0, 'not_before_s': 0.0},
+                'reset_estimator': {'timeout_s': 30.0},
                 'fly': {'duration_s': 10.0, 'expect_failsafe': False},
                 'land': {'timeout_s': 60.0, 'z': 0.0, 'tolerance_m': 0.1},
                 'disarm': {'timeout_s': 60.0, 'auto_disarm_s': 10.0}}
@@ -258,3 +259,15 @@ def test_arm_proceeds_when_the_controller_withholds_on_a_slack_cable():
     assert w.calls == ['controller/land', 'mavlink/set_mode/guided', 'mavlink/arm']
     w.tick()
     assert m.state == PASSED
+
+
+def test_reset_estimator_step_calls_the_controller_service_once():
+    m = Mission(steps('reset_estimator', 'start_trajectory'))
+    w = World(m)
+    for _ in range(4):
+        w.tick()
+    assert w.calls[:2] == ['controller/reset_estimator', 'controller/start']
+    w2 = World(Mission(steps('reset_estimator')), refuse={'controller/reset_estimator'})
+    for _ in range(12):  # refused controller calls are retried 3 times, then the step fails
+        w2.tick(dt=0.5)
+    assert w2.m.state == FAILED and 'controller/reset_estimator' in w2.m.reason

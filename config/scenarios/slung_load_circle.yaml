@@ -55,6 +55,7 @@ mission:
   - {step: wait_external_nav, timeout_s: 30}
   - {step: arm, timeout_s: 20}
   - {step: takeoff, z: 1.5, timeout_s: 30}
+  - {step: reset_estimator}
   - {step: start_trajectory}
   - {step: fly, duration_s: 40}
   - {step: land, timeout_s: 40}

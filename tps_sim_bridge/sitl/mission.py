@@ -21,7 +21,7 @@ duration):
   ``hold_above_m`` (default ``z - tolerance_m``) ``controller/hold``: from then on the
   controller flies; done at ``z - tolerance_m`` once the bridge forwards setpoints (it
   withholds them while ArduPilot's take-off climbs);
-* ``hold``: ``controller/hold``;  ``start_trajectory``: ``controller/start`` at sim time
+* ``hold``: ``controller/hold``; ``reset_estimator``: ``controller/reset_estimator``;  ``start_trajectory``: ``controller/start`` at sim time
   ``not_before_s`` or later (keeps fault windows and the flight on a fixed sim-time plan);
 * ``fly``: ``duration_s`` of sim time; with ``expect_failsafe`` it passes when the bridge's
   failsafe ladder goes to LAND (or BRAKE) within it, and fails otherwise;
@@ -131,6 +131,8 @@ def _poll(run: _Run, obs: Observation, new_land: bool):
                     and obs.setpoints_sent > run.mark + 10)
     if k == 'hold':
         return (run.call('controller/hold'), False) if run.stage == 0 else ([], True)
+    if k == 'reset_estimator':
+        return (run.call('controller/reset_estimator'), False) if run.stage == 0 else ([], True)
     if k == 'start_trajectory':
         if run.stage == 0:
             return (run.call('controller/start'), False) if obs.t >= s.not_before_s else ([], False)

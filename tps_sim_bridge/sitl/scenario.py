@@ -62,6 +62,7 @@ STEPS = {
     'takeoff': {'timeout_s': _T, 'z': ('pos', None), 'tolerance_m': ('pos', 0.1),
                 'hold_above_m': ('pos', None)},
     'hold': {'timeout_s': _T},
+    'reset_estimator': {'timeout_s': _T},
     'start_trajectory': {'timeout_s': _T, 'not_before_s': ('nonneg', 0.0)},
     'fly': {'duration_s': ('pos', None), 'expect_failsafe': ('bool', False)},
     'wait': {'duration_s': ('pos', None)},
