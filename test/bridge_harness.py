@@ -9,6 +9,7 @@ import threading
 import time
 
 from ros_helpers import REPO, Proc
+from tps_sim_bridge.sitl.processes import free_udp_port  # noqa: F401  (tests import it from here)
 
 PLANT_YAML = REPO / 'config' / 'sil_plant_quadrotor.yaml'
 MOCAP_YAML = REPO / 'config' / 'mocap_ingest.yaml'
@@ -16,14 +17,6 @@ BRIDGE_YAML = REPO / 'config' / 'mavlink_bridge.yaml'
 CONTROLLER_YAML = REPO / 'config' / 'controller_quadrotor.yaml'
 # autopilot set-up a thrust path needs (the plant's YAML has ArduPilot's defaults there)
 GOOD_AUTOPILOT = ('ardupilot.GUID_OPTIONS:=8.0', 'ardupilot.ATC_ANGLE_BOOST:=0.0')
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(('127.0.0.1', 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def _cmd(exe, yaml, params, ns=None):

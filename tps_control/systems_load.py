@@ -50,11 +50,28 @@ def _load_params(v: dict) -> SlungLoadParams:
     return SlungLoadParams(M=v["mass"], m=v["load_mass"], L=v["cable_length"], gravity=v["gravity"])
 
 
-@register
-class SlungLoadAdapter(SystemAdapter):
-    name = "slung_load"
+class _LoadAdapter(SystemAdapter):
+    """What both load laws share: inputs, level, hold anchor and the core call."""
+
     inputs = ("vehicle", "load")
     levels = ("force",)
+
+    def set_trajectory(self, trajectory) -> None:
+        self.core.trajectory = trajectory
+
+    def anchor(self, samples: dict) -> Anchor:
+        return Anchor(samples["load"].p.copy(), heading(samples["vehicle"].R))
+
+    def _update(self, t: float, samples: dict):
+        veh, load = samples["vehicle"], samples["load"]
+        cmd = self.core.update(t, veh.p, veh.v, load.p, load.v)
+        e = cmd.position_error
+        return cmd, (*e, float(np.linalg.norm(e)))
+
+
+@register
+class SlungLoadAdapter(_LoadAdapter):
+    name = "slung_load"
     params = LOAD_PARAMS
     state_labels = ("e_x", "e_y", "e_z", "e_norm", "V", "W", "xi", "ref_x", "ref_y", "ref_z",
                     "yaw_ref", "b_hat", "tension")
@@ -68,17 +85,9 @@ class SlungLoadAdapter(SystemAdapter):
         self.core = SlungLoadController(params, config.trajectory(), tps=config.tps(), estimator=est,
                                         cable_tolerance=v["cable_tolerance_m"])
 
-    def set_trajectory(self, trajectory) -> None:
-        self.core.trajectory = trajectory
-
-    def anchor(self, samples: dict) -> Anchor:
-        return Anchor(samples["load"].p.copy(), heading(samples["vehicle"].R))
-
     def compute(self, t: float, samples: dict) -> Command:
-        veh, load = samples["vehicle"], samples["load"]
-        cmd = self.core.update(t, veh.p, veh.v, load.p, load.v)
-        e = cmd.position_error
-        monitor = (*e, float(np.linalg.norm(e)), cmd.lyapunov, cmd.lyapunov_rate, cmd.tps.xi,
+        cmd, err = self._update(t, samples)
+        monitor = (*err, cmd.lyapunov, cmd.lyapunov_rate, cmd.tps.xi,
                    *cmd.reference, cmd.yaw_reference, cmd.b_hat, cmd.tension)
         return Command(cmd.force_world, cmd.thrust, None, None, cmd.yaw_reference, monitor)
 
@@ -106,10 +115,8 @@ SATURATED_PARAMS = CABLE_PARAMS + (
 
 
 @register
-class SaturatedLoadAdapter(SystemAdapter):
+class SaturatedLoadAdapter(_LoadAdapter):
     name = "slung_load_saturated"
-    inputs = ("vehicle", "load")
-    levels = ("force",)
     params = SATURATED_PARAMS
     state_labels = ("e_x", "e_y", "e_z", "e_norm", "ref_x", "ref_y", "ref_z", "yaw_ref",
                     "integral", "tension", "sat_e_x", "sat_e_y", "sat_e_z")
@@ -133,17 +140,9 @@ class SaturatedLoadAdapter(SystemAdapter):
         self.core = SaturatedLoadController(params, config.trajectory(), gains=gains,
                                             cable_tolerance=v["cable_tolerance_m"])
 
-    def set_trajectory(self, trajectory) -> None:
-        self.core.trajectory = trajectory
-
-    def anchor(self, samples: dict) -> Anchor:
-        return Anchor(samples["load"].p.copy(), heading(samples["vehicle"].R))
-
     def compute(self, t: float, samples: dict) -> Command:
-        veh, load = samples["vehicle"], samples["load"]
-        cmd = self.core.update(t, veh.p, veh.v, load.p, load.v)
-        e = cmd.position_error
-        monitor = (*e, float(np.linalg.norm(e)), *cmd.reference, cmd.yaw_reference, cmd.integral,
+        cmd, err = self._update(t, samples)
+        monitor = (*err, *cmd.reference, cmd.yaw_reference, cmd.integral,
                    cmd.tension, *(float(x) for x in cmd.saturated))
         return Command(cmd.force_world, cmd.thrust, None, None, cmd.yaw_reference, monitor)
 
