@@ -87,6 +87,7 @@ class Client:
         self.failsafe = []
         self.truth = []       # (t, x, y, z) of the plant's ground truth
         self.tilt = None      # latest ground-truth tilt (rad)
+        self.tilts = []       # (t, tilt rad) of every ground-truth sample
         self.diag = {}
         self.node.create_subscription(Bool, 'mavlink/armed', lambda m: setattr(self, 'armed', m.data), latched)
         self.node.create_subscription(String, 'mavlink/mode', lambda m: setattr(self, 'mode', m.data), latched)
@@ -99,6 +100,7 @@ class Client:
         self.truth.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, p.x, p.y, p.z))
         # tilt: angle between body z and world z, from the quaternion (x, y, z, w)
         self.tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (q.x * q.x + q.y * q.y))))
+        self.tilts.append((self.truth[-1][0], self.tilt))
 
     def _on_diag(self, m):
         for st in m.status:

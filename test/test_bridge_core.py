@@ -129,6 +129,23 @@ def test_rates_target_converts_flu_to_frd_and_uses_mask_128():
     setpoints.check_attitude_mask(t.type_mask)
 
 
+@given(fx=finite, fy=finite, fz=st.floats(0.5, 50), yaw=st.floats(-math.pi, math.pi),
+       w=st.tuples(finite, finite, finite))
+@settings(max_examples=100, deadline=None)
+def test_neutral_setpoint_keeps_thrust_and_removes_motion(fx, fy, fz, yaw, w):
+    rates = setpoints.neutral_target(setpoints.rates_target(fz, w, MODEL), yaw)
+    assert rates.type_mask == 128 and rates.body_rates_frd == (0.0, 0.0, 0.0)
+    assert rates.thrust == setpoints.rates_target(fz, w, MODEL).thrust
+    tilted = setpoints.force_attitude_target((fx, fy, fz), 0.3, MODEL)
+    level = setpoints.neutral_target(tilted, yaw)
+    assert level.type_mask == 7 and level.thrust == tilted.thrust
+    R_ned_frd = quat_to_rot(frames_ned.from_wxyz(level.q_wxyz))
+    assert np.allclose(R_ned_frd[:, 2], (0.0, 0.0, 1.0), atol=1e-12)     # body down = NED down
+    x_ned = R_ned_frd[:, 0]
+    assert math.remainder(math.atan2(x_ned[1], x_ned[0]) - (math.pi / 2 - yaw), 2 * math.pi) \
+        == pytest.approx(0, abs=1e-9)
+
+
 @pytest.mark.parametrize("mask", [1, 2, 4, 3, 5, 6, 128 | 1, 128 | 6])
 def test_partial_rate_masks_are_refused(mask):
     with pytest.raises(setpoints.SetpointError, match="partially set"):

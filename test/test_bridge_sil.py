@@ -150,6 +150,8 @@ def _hover_with_controller(sil, cli):
     assert cli.diag['failsafe'] == 'ACTIVE', cli.diag
     settle = _sim_wait(cli, 4.0)                   # reach the hold anchor
     assert max(z for *_, z in settle[-100:]) - min(z for *_, z in settle[-100:]) < 0.05
+    # and stop there: a fault test starts from a hover, not from the end of a descent
+    assert cli.wait_for(lambda: abs(cli.truth[-1][3] - cli.truth[-101][3]) < 0.005, 60), cli.truth[-1]
 
 
 def _sim_wait(cli, seconds):
@@ -165,9 +167,14 @@ def test_setpoint_stream_stops_plant_levels_and_holds(sil_factory):
     assert cli.wait_for(lambda: any('ACTIVE -> SETPOINT_STALE' in f for f in cli.failsafe), 10), cli.failsafe
     after = _sim_wait(cli, 6.0)                    # past GUID_TIMEOUT = 3 s
     t0 = after[0][0]
-    # the last setpoint acts until GUID_TIMEOUT; then ArduPilot levels and holds altitude
+    assert 'sent the neutral setpoint (thrust' in sil.output('bridge'), sil.output('bridge')[-2000:]
+    # the bridge's neutral setpoint (last thrust, zero rates) acts until GUID_TIMEOUT: the
+    # attitude stays where it was instead of integrating the last rate for 3 s
+    stale_tilt = max(a for t, a in cli.tilts if t0 <= t <= t0 + 3.0)
+    assert stale_tilt < math.radians(0.5), math.degrees(stale_tilt)
+    # then ArduPilot levels and holds altitude
     held = [z for t, *_, z in after if t >= t0 + 4.5]
-    assert max(held) - min(held) < 0.05 and min(held) > 0.2, (min(held), max(held))
+    assert max(held) - min(held) < 0.05 and min(held) > 0.3, (min(held), max(held))
     assert cli.tilt < math.radians(2.0), math.degrees(cli.tilt)
     assert cli.armed is True and cli.mode == 'GUIDED'
     assert not any('LAND' in f for f in cli.failsafe), cli.failsafe

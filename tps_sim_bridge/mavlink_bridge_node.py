@@ -90,6 +90,7 @@ def make_node_class():
                                           "setpoints_invalid", "setpoints_withheld", "saturated",
                                           "extnav_sent", "odom_invalid", "statustext")}
             self.last_setpoint_error = ""
+            self.last_attitude_target = None   # the last SET_ATTITUDE_TARGET sent (for the stale rung)
             self.takeoff_alt: Optional[float] = None   # set while a GUIDED take-off is climbing
             self.altitude: Optional[float] = None
             self.climb_rate = 0.0
@@ -225,6 +226,7 @@ def make_node_class():
 
         def _send_attitude(self, t):
             setpoints.check_attitude_mask(t.type_mask)
+            self.last_attitude_target = t
             self.counts["saturated"] += t.saturated
             self.link.mav.set_attitude_target_send(
                 self._boot_ms(), self.cfg["target_system"], self.cfg["target_component"], t.type_mask,
@@ -289,10 +291,20 @@ def make_node_class():
                 text = str(tr)
                 self._log("warning" if tr.command or tr.to == "LINK_LOST" else "info", f"failsafe {text}")
                 self.pub_failsafe.publish(String(data=text))
+                if tr.to == "SETPOINT_STALE" and self.last_attitude_target is not None:
+                    self._send_neutral()
                 if tr.command:
                     cmd = commands.set_mode(tr.command)
                     self.tracker.pending.pop(cmd.command, None)   # the failsafe mode wins
                     self.tracker.start(cmd, None, time.monotonic())
+
+        def _send_neutral(self):
+            t = setpoints.neutral_target(self.last_attitude_target, self.yaw_enu)
+            self._send_attitude(t)
+            self.last_attitude_target = None       # once per stale episode
+            self._log("warning", f"setpoint stream stale: sent the neutral setpoint (thrust {t.thrust:.3f}, "
+                      f"{'rates zero' if t.type_mask == setpoints.MASK_RATES else 'level at current yaw'}); "
+                      "GUID_TIMEOUT levels and holds after it")
 
         # -- incoming MAVLink -----------------------------------------------------------------
         def _poll(self):

@@ -1,8 +1,9 @@
 """The bridge's failsafe ladder as a pure state machine with injected time (no rclpy).
 
 States: ``DISARMED`` -> (armed) ``ACTIVE`` (setpoints forwarded) <-> ``SETPOINT_STALE``
-(no accepted setpoint for ``setpoint_timeout_s``: forwarding stops and ArduPilot's own
-GUID_TIMEOUT levels the vehicle and holds) -> ``BRAKE`` (optional, ``brake_s``) -> ``LAND``.
+(no accepted setpoint for ``setpoint_timeout_s``: forwarding stops, the node sends one
+neutral setpoint, ``setpoints.neutral_target``, and ArduPilot's own GUID_TIMEOUT levels the
+vehicle and holds) -> ``BRAKE`` (optional, ``brake_s``) -> ``LAND``.
 LAND is entered on mocap tracking lost (the ``tracking_lost`` flag or no odometry for
 ``mocap_timeout_s``), on a controller ``ABORT: ...`` request or on leaving the geofence
 box, and is latched until the vehicle reports disarmed. A ``HOLD: ...`` request is only

@@ -141,6 +141,22 @@ def force_attitude_target(force_enu, yaw_enu: float, model: ThrustModel,
     return AttitudeTarget(MASK_ATTITUDE, tuple(frames_ned.to_wxyz(q)), (0.0, 0.0, 0.0), u, sat)
 
 
+def neutral_target(last: AttitudeTarget, yaw_enu: float) -> AttitudeTarget:
+    """The setpoint the bridge sends once when the controller's stream goes stale: ``last``'s
+    thrust with the motion taken out, for ArduPilot to hold until its GUID_TIMEOUT levels.
+
+    Rates path (mask 128): body rates zero, so the attitude freezes where it is instead of
+    integrating the last rate for GUID_TIMEOUT seconds (0.01 rad/s held for 3 s is 1.7 deg
+    of tilt and a drift that angle mode never brakes). Attitude path (mask 7): level at
+    ``yaw_enu`` (what GUID_TIMEOUT will do anyway, done now)."""
+    check_attitude_mask(last.type_mask)
+    if last.type_mask == MASK_RATES:
+        return AttitudeTarget(MASK_RATES, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), last.thrust)
+    level, _ = attitude_from_force((0.0, 0.0, 1.0), yaw_enu)
+    q = rot_to_quat(frames_ned.rot_enu_flu_to_ned_frd(level))
+    return AttitudeTarget(MASK_ATTITUDE, tuple(frames_ned.to_wxyz(q)), (0.0, 0.0, 0.0), last.thrust)
+
+
 def accel_target(force_enu, mass_kg: float) -> AccelTarget:
     """World force (N, ENU) -> acceleration-only target: a = F/m - g e3, in NED."""
     f = _finite("force", force_enu)
