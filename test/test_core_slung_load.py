@@ -8,7 +8,7 @@ from tps_control import ControllerDomainError, ControllerInputError, trajectorie
 from tps_control.disturbance import ThrustDisturbanceEstimator, smooth_projection
 from tps_control.slung_load import (SlungLoadController, SlungLoadParams, cable_state, cable_tension,
                                     input_map)
-from tps_sim_bridge.closed_loop import fly_slung_load
+from tps_sim_bridge.closed_loop import MocapMeasurement, fly_slung_load
 from tps_sim_bridge.plant.slung_load import SlungLoadPlant, SlungLoadState
 
 PRM = SlungLoadParams(M=1.442, m=0.144, L=0.5)
@@ -215,3 +215,78 @@ def test_estimator_does_not_integrate_over_a_gap():
     assert abs(rate) > 1e-3
     b2 = ctrl.update(3.005, P, np.zeros(3), p, np.zeros(3)).b_hat
     assert abs(b2 - b1) <= abs(rate) * 1.5 * ctrl.max_estimator_step
+
+
+# -- the estimator's regressor under measurement noise --------------------------------------
+
+def test_translational_regressor_is_the_velocity_block_of_dV_phi():
+    """y('translational') = dV_x[(0, n n^T r/(M+m), 0, 0)], checked against central finite
+    differences of V_x in the TPS velocity; y('full') - y('translational') = the omega block."""
+    rng = np.random.default_rng(11)
+    traj = trajectories.Hover((0.0, 0.0, 0.0))
+    for _ in range(8):
+        p, v, P, V, n, w = random_taut_state(rng)
+        n = np.array((0.0, 0.0, 1.0)) + 0.3 * rng.normal(size=3)       # roughly hanging: U_x > 0
+        n /= np.linalg.norm(n)
+        w = 0.3 * rng.normal(size=3)
+        w -= n * (n @ w)
+        p, v = 0.5 * rng.normal(size=3), 0.3 * rng.normal(size=3)
+        P, V = p + PRM.L * n, v + PRM.L * np.cross(w, n)
+        ys = {}
+        for reg in ("full", "translational"):
+            ctrl = SlungLoadController(PRM, traj, estimator=ThrustDisturbanceEstimator(regressor=reg))
+            cmd = ctrl.update(0.0, P, V, p, v)
+            ys[reg] = ctrl._y_last
+        r = cmd.attitude
+        d_v = (n @ r) / (PRM.M + PRM.m) * n
+        ref = traj.sample(0.0)
+        g = PRM.gravity * E3 + ref.acc
+
+        def V_x(dv, dw):
+            return ctrl.tps.control(p - ref.pos, v - ref.vel + dv, n, w + dw, g, ref.jerk, ref.snap).V
+        h = 1e-6
+        fd_v = (V_x(h * d_v, 0.0) - V_x(-h * d_v, 0.0)) / (2 * h)
+        d_w = np.cross(n, r) / (PRM.M * PRM.L)
+        fd_w = (V_x(0.0, h * d_w) - V_x(0.0, -h * d_w)) / (2 * h)
+        assert ys["translational"] == pytest.approx(fd_v, rel=1e-5, abs=1e-8)
+        assert ys["full"] - ys["translational"] == pytest.approx(fd_w, rel=1e-5, abs=1e-8)
+
+
+def test_unknown_regressor_is_named():
+    with pytest.raises(ValueError, match="regressor = 'velocity'"):
+        ThrustDisturbanceEstimator(regressor="velocity")
+
+
+def fig_2_10_measured(regressor, duration=20.0):
+    """Fig 2.10 seen through the SIL mocap chain: 0.5 mm position noise at 200 Hz and
+    mocap_ingest's Kalman velocity filters (jerk_psd 1000: 0.037 m/s per body)."""
+    ctrl = SlungLoadController(PRM, FIG_2_10, estimator=ThrustDisturbanceEstimator(regressor=regressor))
+    plant = SlungLoadPlant(PRM, SlungLoadState.hanging((0, 0, 0), PRM.L), disturbance=0.2)
+    return fly_slung_load(ctrl, plant, duration, control_rate=200.0, mocap=MocapMeasurement(2, seed=4))
+
+
+def test_measurement_noise_biases_the_full_regressor_not_the_translational_one():
+    """The omega block of dV_x[Phi] is quadratic in the cable-rate error (r depends on tau,
+    which feeds back e_omega), so mocap noise gives y a negative mean: with the full
+    regressor b_hat settles below zero against a true +0.2 N and the load climbs away;
+    with the translational one it converges and the load tracks."""
+    full, trans = fig_2_10_measured("full"), fig_2_10_measured("translational")
+    print(f"Fig 2.10 with mocap noise: full b_hat(20 s) = {full.b_hat[-1]:.3f} N, RMS [10, 20] s "
+          f"= {full.rms_position_error(10, 20) * 1e3:.0f} mm; translational b_hat = "
+          f"{trans.b_hat[-1]:.3f} N, RMS = {trans.rms_position_error(10, 20) * 1e3:.1f} mm")
+    assert full.b_hat[-1] < 0.0
+    assert full.rms_position_error(10, 20) > 0.5
+    assert abs(trans.b_hat[-1] - 0.2) < 0.03
+    assert trans.rms_position_error(10, 20) < 0.03
+
+
+def test_translational_regressor_fig_2_10_noise_free():
+    """Without noise the translational regressor also reaches Fig 2.10's result, and (2.4.27)
+    is non-increasing along this trajectory (checked, not guaranteed: see disturbance.py)."""
+    ctrl = SlungLoadController(PRM, FIG_2_10, estimator=ThrustDisturbanceEstimator(regressor="translational"))
+    plant = SlungLoadPlant(PRM, SlungLoadState.hanging((0, 0, 0), PRM.L), disturbance=0.2)
+    log = fly_slung_load(ctrl, plant, 40.0, control_rate=200.0)
+    assert log.rms_position_error(30.0, 40.0) < 0.01
+    assert abs(log.b_hat[-1] - 0.2) < 0.005
+    V = log.lyapunov + (0.2 - log.b_hat) ** 2 / 5.0
+    assert np.max(np.diff(V)) <= 1e-9 * V[0]

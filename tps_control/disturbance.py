@@ -15,6 +15,19 @@ it keeps b_hat in |b_hat| <= b_max + eps for any y (on the outer boundary f = 1 
 outward component of y is removed), and for any true b with |b| <= b_max it satisfies
 (b - b_hat)(y - Proj(y, b_hat)) <= 0, which is what the Lyapunov inequality (2.4.28)
 needs: the projection can only make V_xtilde decrease faster.
+
+Regressor (``regressor``): "full" is (2.4.26) as printed, y = dV_x[Phi] with both blocks of
+Phi = (0, n n^T r/(M+m), 0, S(n) r/(M L)). "translational" keeps only the velocity block,
+y = dV_x[(0, n n^T r/(M+m), 0, 0)]: the thrust error's effect on the load's acceleration,
+not its (small, r ~ n) torque on the cable. Why it exists: r depends on tau, which feeds
+back e_omega, so the omega block is roughly -v_omega e_omega^T Pi(n) tau / |U_x|, quadratic
+in the cable-rate error. Measured cable rates are noisy (omega = n x (V - v)/L from two
+mocap velocity estimates), and that quadratic term turns the noise into a negative mean of
+y: with the SIL mocap chain (0.5 mm, 200 Hz, jerk_psd 1000: 0.037 m/s per body) the full
+regressor pins b_hat at -0.45 N against a true +0.2 N and the load climbs 2 m
+(``test_core_slung_load``). The translational one is not the thesis law: V_xtilde' gains the
+cross term (b - b_hat) dV_x[(0, 0, 0, S(n) r/(M L))], so (2.4.28) is not guaranteed; the
+tests check convergence along the simulated trajectories instead.
 """
 from __future__ import annotations
 
@@ -49,11 +62,18 @@ class ThrustDisturbanceEstimator:
 
     giving V_xtilde' = -W_x + (b - b_hat)(y - Proj(y, b_hat)) <= -W_x. (The extraction loses
     where k_b sits in (2.4.26); this placement keeps (2.4.27) as printed.) Between control
-    updates b_hat is advanced by an explicit Euler step of the held y. ``freeze`` holds b_hat
+    updates b_hat is advanced by an explicit Euler step of the held y; ``regressor`` says which
+    blocks of Phi make y (module docstring). ``freeze`` holds b_hat
     (take-off and landing, when the cable model does not apply); ``reset`` restarts it.
     """
 
-    def __init__(self, k_b: float = 5.0, eps: float = 0.3, b_max: float = 0.5, b_hat: float = 0.0):
+    REGRESSORS = ("full", "translational")
+
+    def __init__(self, k_b: float = 5.0, eps: float = 0.3, b_max: float = 0.5, b_hat: float = 0.0,
+                 regressor: str = "full"):
+        if regressor not in self.REGRESSORS:
+            raise ValueError(f"regressor = {regressor!r}: not one of {list(self.REGRESSORS)}")
+        self.regressor = regressor
         self.k_b = positive("k_b", k_b)
         self.eps = positive("eps", eps)
         self.b_max = non_negative("b_max", b_max)

@@ -39,6 +39,7 @@ from .tps import TPSController, TPSOutput
 from .trajectories import Trajectory
 
 _E3 = np.array((0.0, 0.0, 1.0))
+_ZERO = np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -192,7 +193,7 @@ class SlungLoadController:
         r = U_x / U_norm
         if est is not None:  # y = dV_x[Phi] for the next hold interval (2.4.26)
             d_v = (float(n @ r) / (prm.M + prm.m)) * n
-            d_omega = np.cross(n, r) / (prm.M * prm.L)
+            d_omega = np.cross(n, r) / (prm.M * prm.L) if est.regressor == "full" else _ZERO
             self._y_last = self.tps.lyapunov_derivative(out, d_v, d_omega)
         U = U_norm - b_hat
         return SlungLoadCommand(

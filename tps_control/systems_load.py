@@ -39,6 +39,9 @@ LOAD_PARAMS = CABLE_PARAMS + (
     ParamSpec("estimator_eps", DOUBLE, "projection margin eps (N)", 0.3, lo=0.0, hi=100.0,
               lo_open=True),
     ParamSpec("estimator_b_max", DOUBLE, "bound on |b| (N)", 0.5, lo=0.0, hi=100.0),
+    ParamSpec("estimator_regressor", STRING, "'full': (2.4.26) as printed; 'translational': "
+              "only Phi's velocity block, robust to cable-rate noise (tps_control.disturbance)",
+              "full"),
 )
 
 
@@ -80,7 +83,11 @@ class SlungLoadAdapter(_LoadAdapter):
         super().__init__(config)
         v = config.values
         params = _load_params(v)
-        est = (ThrustDisturbanceEstimator(v["estimator_k_b"], v["estimator_eps"], v["estimator_b_max"])
+        if v["estimator_regressor"] not in ThrustDisturbanceEstimator.REGRESSORS:
+            raise ConfigError("estimator_regressor", f"{v['estimator_regressor']!r} is not one of "
+                              f"{list(ThrustDisturbanceEstimator.REGRESSORS)}")
+        est = (ThrustDisturbanceEstimator(v["estimator_k_b"], v["estimator_eps"], v["estimator_b_max"],
+                                          regressor=v["estimator_regressor"])
                if v["use_estimator"] else None)
         self.core = SlungLoadController(params, config.trajectory(), tps=config.tps(), estimator=est,
                                         cable_tolerance=v["cable_tolerance_m"])

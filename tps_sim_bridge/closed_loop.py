@@ -12,6 +12,7 @@ from tps_control.quadrotor import QuadrotorController
 from tps_control.saturated_load import SaturatedLoadController
 from tps_control.slung_load import SlungLoadController
 
+from .mocap.velocity_filter import ConstantAccelerationFilter, FilterParams
 from .plant.quadrotor import QuadrotorPlant
 from .plant.slung_load import SlungLoadPlant
 
@@ -127,11 +128,41 @@ def fly_quadrotor(controller: QuadrotorController, plant: QuadrotorPlant, durati
     return FlightLog(*_sampled_loop(plant, duration, control_rate, physics_step, control))
 
 
+class MocapMeasurement:
+    """What mocap_ingest hands the controller, in process: each body's position with white
+    noise ``position_noise_m`` (the SIL plant's mocap model), its velocity from the same
+    constant-acceleration Kalman filter mocap_ingest runs (``jerk_psd``), one frame per
+    control sample. ``measure(t, *bodies)`` takes and returns (position, velocity) pairs.
+    The velocity filters start from zero velocity: start the flight at rest."""
+
+    def __init__(self, bodies: int, position_noise_m: float = 0.0005, jerk_psd: float = 1000.0,
+                 seed: int = 0):
+        prm = FilterParams(position_noise_m, jerk_psd, initial_velocity_std=1.0,
+                           initial_acceleration_std=10.0)
+        self.noise = position_noise_m
+        self.filters = [ConstantAccelerationFilter(prm) for _ in range(bodies)]
+        self.rng = np.random.default_rng(seed)
+
+    def measure(self, t: float, *bodies):
+        out = []
+        for f, (p, v) in zip(self.filters, bodies):
+            p_m = np.asarray(p, float) + self.rng.normal(0.0, self.noise, 3)
+            _, v_m, _ = f.update(t, p_m)     # the first frame initialises at rest: start at rest
+            out.append((p_m, v_m))
+        return out
+
+
 def fly_slung_load(controller: SlungLoadController | SaturatedLoadController, plant: SlungLoadPlant,
-                   duration: float, control_rate: float = 200.0, physics_step: float = 1e-3) -> SlungLoadLog:
-    """Slung-load closed loop (either law); cmd.force_world is held for 1/control_rate s."""
+                   duration: float, control_rate: float = 200.0, physics_step: float = 1e-3,
+                   mocap: MocapMeasurement | None = None) -> SlungLoadLog:
+    """Slung-load closed loop (either law); cmd.force_world is held for 1/control_rate s.
+    With ``mocap`` the controller sees measured states (MocapMeasurement), else the truth."""
     def control(t, s):
-        cmd = controller.update(t, s.P, s.V, s.p, s.v)
+        if mocap is None:
+            cmd = controller.update(t, s.P, s.V, s.p, s.v)
+        else:
+            (P, V), (p, v) = mocap.measure(t, (s.P, s.V), (s.p, s.v))
+            cmd = controller.update(t, P, V, p, v)
         row = (t, s.p, cmd.reference, s.v, s.P, s.V, cmd.force_world, cmd.tension,
                plant.cable_angles(), plant.taut, cmd)
         return row, (cmd.force_world,)
