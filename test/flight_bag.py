@@ -6,8 +6,9 @@ r = 1 m, period 10 s, z = 1 m. Truth, by construction:
 
 * the load (the tracked body) is at ref(t) + (A sin(2 pi t), 0, 0) after a transient that
   ends at t = 2 s; over t in [5, 37) (32 whole periods) RMS = A / sqrt(2), max = A;
-* the vehicle is L above the load along the cable, swinging in x by a(s) = B sin(pi s):
-  over s in [5.5, 37.5) U [38.5, 40.5) (whole periods of a) std(a) = B / sqrt(2);
+* the vehicle is L above the load along the cable, swinging in x by a(s) = B sin(pi s)
+  while TRACKING: over s in [5.5, 37.5) (whole periods of a) std(a) = B / sqrt(2); in the
+  HOLD after the dropout by 5 a(s), which the cable metric (TRACKING rows only) leaves out;
 * mocap drops out for s in [37.5, 38.5): 100 odometry messages missing per body, the
   controller withholds (HOLD), the bridge goes SETPOINT_STALE, then recovers and holds
   the load exactly at the anchor;
@@ -75,7 +76,7 @@ def write(path, with_counts=True):
         t = s - 0.5
         anchor = load_pos(GAP[0] - 0.5 - 0.01)     # where the load was last seen
         p_load = load_pos(max(t, 0.0)) if s < GAP[1] else anchor
-        a = B * np.sin(np.pi * s)
+        a = B * np.sin(np.pi * s) * (1.0 if s < GAP[1] else 5.0)   # HOLD: swings 5x (not counted)
         P = p_load + L * np.array((-np.sin(a), 0.0, np.cos(a)))   # n = (p - P)/L = (sin a, 0, -cos a)
         recs.append((log(s + LAT_ODOM), '/uav1/odom', odom(s, P, 'uav1/base_link')))
         recs.append((log(s + LAT_ODOM), '/load/odom', odom(s, p_load, 'load/base_link')))

@@ -35,6 +35,7 @@ def test_metrics_equal_the_constructed_truth(report):
     assert cb['std_x_deg'] == pytest.approx(math.degrees(fb.B) / math.sqrt(2), rel=1e-3)
     assert cb['std_y_deg'] == pytest.approx(0.0, abs=1e-9)
     assert cb['max_total_deg'] == pytest.approx(math.degrees(fb.B), rel=1e-6)
+    assert cb['to_s'] == pytest.approx(fb.GAP[0], abs=0.02)   # the last TRACKING row
     es = v['estimator']
     assert es['final_error'] == pytest.approx(fb.B_TRUE * math.exp(-40.0 / 3.0), rel=1e-6)
     sp = v['setpoints']

@@ -10,8 +10,9 @@ Conventions (also in the README):
   t >= ``settle_time``; error = odometry position (linearly interpolated at the row's
   odometry stamp) minus the recorded reference; the tracked body is the one (vehicle or
   /load) closest to the reference on average (the load for load systems);
-* cable angles: load position interpolated at the vehicle stamps, after the same
-  settling window (from the first TRACKING row, + settle_time);
+* cable angles: load position interpolated at the vehicle stamps, over the same
+  settling window (from the first TRACKING row + settle_time to the last TRACKING row:
+  not the landing, where the cable goes slack);
 * estimator error: state columns ``b_hat*`` against ``b_true`` (given) or ``b_true*`` columns;
 * latency: setpoint receive time minus the odometry stamp it carries;
 * dropped: bag_record's counts, and gaps in each odometry / setpoint stamp sequence.
@@ -113,10 +114,11 @@ def tracking(fl: Flight, ns: str, settle_time: float) -> dict | None:
                                else math.nan for j in range(3)],
             "tracking_rows": int(track.sum()), "warnings": warnings,
             "_err": err, "_mode": mode, "_t_axis": stamp - fl.t0,
-            "_track_start": float(stamp[track][0] - fl.t0) if track.any() else math.nan}
+            "_track_start": float(stamp[track][0] - fl.t0) if track.any() else math.nan,
+            "_track_end": float(stamp[track][-1] - fl.t0) if track.any() else math.nan}
 
 
-def cable(fl: Flight, ns: str, start: float, settle_time: float) -> dict | None:
+def cable(fl: Flight, ns: str, start: float, settle_time: float, end: float = math.inf) -> dict | None:
     veh, load = fl.odom.get(ns), fl.odom.get("/load")
     if veh is None or load is None or ns == "/load":
         return None
@@ -125,10 +127,11 @@ def cable(fl: Flight, ns: str, start: float, settle_time: float) -> dict | None:
     ang = metrics.cable_angles(veh.p[inside], metrics.interp_rows(ts, load.stamp, load.p))
     t_axis = ts - fl.t0
     begin = (start if math.isfinite(start) else 0.0) + settle_time
-    w = t_axis >= begin
+    end = end if math.isfinite(end) else math.inf
+    w = (t_axis >= begin) & (t_axis <= end)
     deg = np.degrees(ang[w])
     std = deg[:, :2].std(axis=0) if len(deg) else np.array([math.nan, math.nan])
-    return {"from_s": begin, "samples": int(w.sum()), "std_x_deg": float(std[0]),
+    return {"from_s": begin, "to_s": end if math.isfinite(end) else None, "samples": int(w.sum()), "std_x_deg": float(std[0]),
             "std_y_deg": float(std[1]), "std_max_deg": float(np.max(std)),
             "max_total_deg": float(deg[:, 2].max()) if len(deg) else math.nan,
             "_t": t_axis, "_angles": ang}
@@ -223,14 +226,14 @@ def summarize(fl: Flight, settle_time: float = 5.0, b_true=None, sync_threshold:
     for ns in sorted(set(fl.state) | set(fl.setpoints) | {n for n in fl.odom if n != "/load"}):
         v, a = {}, {}
         tr = tracking(fl, ns, settle_time)
-        start = math.nan
+        start = end = math.nan
         if tr is not None and tr.get("available"):
-            start = tr["_track_start"]
+            start, end = tr["_track_start"], tr["_track_end"]
             a["tracking"] = {k: tr.pop(k) for k in [k for k in tr if k.startswith("_")]}
         v["tracking_error"] = tr if tr is not None else {
             "available": False, "why": "controller/state with ref_x, ref_y, ref_z, yaw_ref and "
             "stamp is not in the bag"}
-        cb = cable(fl, ns, start, settle_time)
+        cb = cable(fl, ns, start, settle_time, end)
         if cb is not None:
             a["cable"] = {"t": cb.pop("_t"), "angles": cb.pop("_angles")}
         v["cable_angles"] = cb
@@ -277,7 +280,8 @@ def markdown(s: dict) -> str:
             L.append(f"* tracking error: not available ({tr.get('why')})")
         cb = v["cable_angles"]
         if cb:
-            L.append(f"* cable angle std from {cb['from_s']:.1f} s: x {f(cb['std_x_deg'], ' deg')}, "
+            to = "the end" if cb.get("to_s") is None else f"{cb['to_s']:.1f} s"
+            L.append(f"* cable angle std from {cb['from_s']:.1f} s to {to}: x {f(cb['std_x_deg'], ' deg')}, "
                      f"y {f(cb['std_y_deg'], ' deg')} (max total {f(cb['max_total_deg'], ' deg')})")
         es = v["estimator"]
         if es:
