@@ -291,7 +291,9 @@ def make_node_class():
                 text = str(tr)
                 self._log("warning" if tr.command or tr.to == "LINK_LOST" else "info", f"failsafe {text}")
                 self.pub_failsafe.publish(String(data=text))
-                if tr.to == "SETPOINT_STALE" and self.last_attitude_target is not None:
+                # not during a take-off: any SET_ATTITUDE_TARGET would end it
+                if (tr.to == "SETPOINT_STALE" and self.last_attitude_target is not None
+                        and self.takeoff_alt is None and self.mode == "GUIDED"):
                     self._send_neutral()
                 if tr.command:
                     cmd = commands.set_mode(tr.command)
@@ -464,6 +466,7 @@ def make_node_class():
             response.success, response.message = await self._command(commands.takeoff(alt))
             if response.success:
                 self.takeoff_alt = alt
+                self.last_attitude_target = None   # a setpoint from before the take-off is void
             self.get_logger().info(f"service takeoff: success={response.success} {response.message}")
             return response
 
