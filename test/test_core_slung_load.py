@@ -290,3 +290,23 @@ def test_translational_regressor_fig_2_10_noise_free():
     assert abs(log.b_hat[-1] - 0.2) < 0.005
     V = log.lyapunov + (0.2 - log.b_hat) ** 2 / 5.0
     assert np.max(np.diff(V)) <= 1e-9 * V[0]
+
+
+def test_the_node_adapter_freezes_b_hat_while_landing():
+    """controller_node tells the adapter the supervisor mode before each compute; LANDING
+    (the load touches down, the cable goes slack) freezes b_hat, any other mode resumes."""
+    from pathlib import Path
+
+    from tps_sim_bridge.bags.shadow import build_adapter, yaml_parameters
+    yaml = Path(__file__).resolve().parents[1] / 'config' / 'controller_slung_load.yaml'
+    adapter, _, _ = build_adapter(yaml_parameters([yaml]), '/uav1')
+    est = adapter.core.estimator
+    assert est.regressor == 'translational'          # what the shipped file flies
+    P, p = np.array((0.3, 0.0, 1.0)), np.zeros(3)
+    P = p + PRM.L * P / np.linalg.norm(P)              # swinging: y != 0
+    for mode, moves in (('TRACKING', True), ('LANDING', False), ('HOLD', True)):
+        adapter.set_mode(mode)
+        b0 = est.b_hat
+        for k in range(3):
+            adapter.core.update(10.0 * len(mode) + 0.005 * k, P, np.zeros(3), p, np.zeros(3))
+        assert (est.b_hat != b0) == moves, (mode, b0, est.b_hat)

@@ -207,6 +207,7 @@ def make_node_class():
             samples = self._samples()
             c0 = time.perf_counter()
             try:
+                self.adapter.set_mode(self.sup.mode)
                 cmd = self.adapter.compute(t, samples)
                 lim = safety.limit(cmd.force_world, cmd.thrust, self.cfg.limits,
                                    shape_force=self.level == "force")

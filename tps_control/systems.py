@@ -87,6 +87,9 @@ class SystemAdapter:
     def reset_estimator(self) -> tuple[bool, str]:
         return False, f"system {self.name!r} has no estimator"
 
+    def set_mode(self, mode: str) -> None:
+        """The supervisor mode of the coming compute() (tps_control.supervisor.MODES)."""
+
 
 @register
 class QuadrotorAdapter(SystemAdapter):

@@ -1,7 +1,8 @@
 """Load-system adapters of the controller node (no rclpy); imported by tps_control.systems.
 
 ``slung_load``: SlungLoadController (Section 2.4) steering the load along the trajectory,
-with the projected thrust-disturbance estimator. Inputs: the vehicle odometry (P, V) and the
+with the projected thrust-disturbance estimator (frozen while LANDING: the load touches down,
+the cable goes slack). Inputs: the vehicle odometry (P, V) and the
 load odometry (p, v). Output level: ``force`` only (the law's output is the world force
 U r on the vehicle; turning it into rates or torques needs an attitude loop the thesis
 leaves to the autopilot). ``mass`` is the vehicle mass M.
@@ -20,7 +21,7 @@ from .geometry import heading
 from .node_config import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, ParamSpec
 from .saturated_load import SaturatedGains, SaturatedLoadController
 from .slung_load import SlungLoadController, SlungLoadParams
-from .supervisor import Anchor
+from .supervisor import LANDING_MODE, Anchor
 from .systems import Command, SystemAdapter, register
 
 CABLE_PARAMS = (
@@ -97,6 +98,13 @@ class SlungLoadAdapter(_LoadAdapter):
         monitor = (*err, cmd.lyapunov, cmd.lyapunov_rate, cmd.tps.xi,
                    *cmd.reference, cmd.yaw_reference, cmd.b_hat, cmd.tension)
         return Command(cmd.force_world, cmd.thrust, None, None, cmd.yaw_reference, monitor)
+
+    def set_mode(self, mode: str) -> None:
+        # LANDING ends with the load on the ground and the cable slack: the model (2.4.23)
+        # no longer holds, so b_hat is frozen (kept for the next flight phase)
+        est = self.core.estimator
+        if est is not None:
+            est.freeze() if mode == LANDING_MODE else est.resume()
 
     def reset_estimator(self) -> tuple[bool, str]:
         est = self.core.estimator

@@ -225,6 +225,7 @@ def run(bag, params: dict, namespace: str, tolerance: float = 1e-6) -> ShadowRes
         if traj is None:
             continue
         adapter.set_trajectory(traj)
+        adapter.set_mode(seg.mode)
         for log_ns, sm in states[a:b]:
             row = sm.data
             stamp_ns = by_seconds.get(float(row[col["stamp"]]))
