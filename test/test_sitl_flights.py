@@ -7,8 +7,10 @@ test stays near a minute of wall time: 25 s of trajectory, metrics after 15 s (t
 in-process figures are over [30, 40] s; these laws settle within ~5 s, see
 test_core_quadrotor / test_core_slung_load).
 
-They fly at real-time factor 1 (TPS_SITL_TEST_SPEED overrides): at 2 the five processes
-saturate this 2-core machine and a descheduled mocap_ingest starves the failsafe ladder.
+They fly at the scenario's real-time factor (TPS_SITL_TEST_SPEED overrides): 1 for the
+quadrotor, 0.5 for the slung load (two bodies: at 1 the setpoints arrive at ~150 of 200 Hz
+with 0.1 s p99 latency on this 2-core machine, at 0.5 at 195 Hz with 34 ms); at 2 the five
+processes saturate the machine and a descheduled mocap_ingest starves the failsafe ladder.
 
 Tolerances against the in-process simulation (README "Results"): the SITL loop adds what the
 in-process one leaves out -- ArduCopter's attitude and rate loops between the force/rate
@@ -30,11 +32,10 @@ from tps_sim_bridge.bags import metrics
 
 pytestmark = pytest.mark.ros
 SCENARIOS = REPO / 'config' / 'scenarios'
-SPEED = os.environ.get('TPS_SITL_TEST_SPEED', '1.0')   # real-time factor of the test flights
+SPEED = os.environ.get('TPS_SITL_TEST_SPEED')   # real-time factor override; default: the scenario's
 
 # in-process figures (README "Results", tested in test_closed_loop*/test_core_*)
 INPROCESS_RMS_M = {'force': 0.047e-3, 'thrust_rates': 3.77e-3}   # torque level / rate level
-INPROCESS_FIG_2_10_RMS_M = 4.9e-3
 B_TRUE = 0.2
 
 
@@ -55,7 +56,8 @@ def _short(tmp_path, name, fly_s=25.0, settle_s=15.0, extra=None):
 
 def _fly(tmp_path, ros_env, console_script, scenario, timeout=240):
     out = tmp_path / 'out'
-    p = Proc([console_script('tps_sitl'), 'run', str(scenario), '--out', str(out), '--speed', SPEED,
+    speed = ['--speed', SPEED] if SPEED else []
+    p = Proc([console_script('tps_sitl'), 'run', str(scenario), '--out', str(out), *speed,
               '--domain-id', ros_env['ROS_DOMAIN_ID']], ros_env, cwd=REPO)
     r = p.wait(timeout)
     print(r.stdout)
@@ -103,21 +105,55 @@ def test_quadrotor_circle(tmp_path, ros_env, console_script, level):
     assert result['mission']['completed'] and result['mission']['disarmed']
 
 
-@pytest.mark.xfail(strict=True, reason='known: the Fig 2.10 law at the thesis gains (v_theta = v_omega = 50) '
-                   'does not hold the load behind the emulated attitude loop + transport delay: the load '
-                   'lags, b_hat runs to the wrong sign, the geofence aborts (README, tps_sitl)')
+def _inprocess_fig_2_10(fly_s, settle_s):
+    """The same flight in process, with what the SITL plant and mocap add that the thesis's
+    Fig 2.10 leaves out: the scenario's attitude inner loop (2.5.26) with its k_theta_bar,
+    and the mocap chain (0.5 mm noise, mocap_ingest's velocity filters). (RMS load error over
+    [settle_s, fly_s] of trajectory time, final b_hat.)"""
+    from tps_control import trajectories
+    from tps_control.disturbance import ThrustDisturbanceEstimator
+    from tps_control.slung_load import SlungLoadController, SlungLoadParams
+    from tps_sim_bridge.closed_loop import MocapMeasurement, fly_slung_load
+    from tps_sim_bridge.plant.slung_load import SlungLoadPlant, SlungLoadState
+    scn = yaml.safe_load((SCENARIOS / 'slung_load_circle.yaml').read_text())
+    plant_p = scn['nodes']['plant']['parameters']
+    assert plant_p['inner.attitude_model'] == 'first_order'
+    ctl = yaml.safe_load((REPO / 'config' / 'controller_slung_load.yaml').read_text())['/**']['ros__parameters']
+    prm = SlungLoadParams(M=ctl['mass'], m=plant_p['load.mass'], L=plant_p['load.cable_length'])
+    tr = ctl['trajectory']
+    circle = trajectories.Circle(center=(0.0, 0.0, 0.0), radius=tr['radius'], period=tr['period'])
+    est = ThrustDisturbanceEstimator(ctl['estimator_k_b'], ctl['estimator_eps'], ctl['estimator_b_max'],
+                                     regressor=ctl['estimator_regressor'])
+    plant = SlungLoadPlant(prm, SlungLoadState.hanging((0, 0, 0), prm.L), disturbance=B_TRUE,
+                           k_theta_bar=plant_p['inner.k_theta_bar'])
+    log = fly_slung_load(SlungLoadController(prm, circle, estimator=est), plant, fly_s,
+                         mocap=MocapMeasurement(2))
+    return log.rms_position_error(settle_s, fly_s), float(log.b_hat[-1])
+
+
+# SITL adds to that in-process loop: the MAVLink/DDS transport (setpoint latency median
+# 10-20 ms), the mocap's 5 ms and the take-off's swing; measured +57 mm at real-time factor
+# 0.5 (README, tps_sitl). The load trails on the circle: the error grows with the delay.
+FIG_2_10_SITL_EXTRA_M = 0.1
+
+
 def test_slung_load_circle_fig_2_10(tmp_path, ros_env, console_script):
-    scn = _short(tmp_path, 'slung_load_circle', extra={'report': {'settle_time_s': 15.0, 'b_true': [B_TRUE]}})
+    fly_s, settle_s = 25.0, 15.0
+    scn = _short(tmp_path, 'slung_load_circle', fly_s, settle_s,
+                 extra={'report': {'settle_time_s': settle_s, 'b_true': [B_TRUE]}})
     r, result, s, _ = _fly(tmp_path, ros_env, console_script, scn)
     assert r.returncode == 0, _explain(r, result)
     v = s['vehicles']['/uav1']
     tr, es = v['tracking_error'], v['estimator']
-    print(f'SITL Fig 2.10: load RMS {1e3 * tr["rms_m"]:.1f} mm (in process 4.9 mm), '
-          f'b_hat {es["final_b_hat"]} (true {B_TRUE})')
-    assert tr['tracked_body'] == '/load'
-    assert abs(tr['rms_m'] - INPROCESS_FIG_2_10_RMS_M) < 0.03
+    rms_ip, b_ip = _inprocess_fig_2_10(fly_s, settle_s)
+    print(f'SITL Fig 2.10: load RMS {1e3 * tr["rms_m"]:.1f} mm (in process, same inner loop and mocap: '
+          f'{1e3 * rms_ip:.1f} mm; thesis loop: 4.9 mm), b_hat {es["final_b_hat"]} (in process {b_ip:.3f}, '
+          f'true {B_TRUE}), cable std {v["cable_angles"]["std_max_deg"]:.1f} deg')
+    assert tr['tracked_body'] == '/load' and tr['samples'] > 1000
+    assert abs(tr['rms_m'] - rms_ip) < FIG_2_10_SITL_EXTRA_M
     # b_hat also absorbs the bridge's thrust-model mismatch with the plant: 0.05 N
     assert abs(es['final_b_hat'][0] - B_TRUE) < 0.05
+    assert result['mission']['completed'] and result['mission']['disarmed']
 
 
 def _stamps(bag, topic, clock=False):

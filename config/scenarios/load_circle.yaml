@@ -5,7 +5,7 @@
 #   tps_sitl run config/scenarios/load_circle.yaml
 description: 2.5.7 load circle, saturated law
 vehicle: uav1
-real_time_factor: 1.0
+real_time_factor: 0.5   # two mocap bodies: see slung_load_circle.yaml
 nodes:
   plant:
     executable: sil_plant
@@ -54,7 +54,7 @@ mission:
   - {step: takeoff, z: 1.4, timeout_s: 30}
   - {step: start_trajectory}
   - {step: fly, duration_s: 40}
-  - {step: land, timeout_s: 40}
+  - {step: land, z: 0.9, timeout_s: 40}   # the vehicle is L above the landed load
   - {step: disarm, timeout_s: 40}
 record:
   topics: [/uav1/odom, /load/odom, /uav1/setpoint/force, /uav1/controller/state,

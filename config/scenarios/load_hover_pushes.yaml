@@ -26,7 +26,7 @@ mission:
   - {step: takeoff, z: 1.4, timeout_s: 30}
   - {step: start_trajectory, not_before_s: 20.0}
   - {step: fly, duration_s: 40}
-  - {step: land, timeout_s: 40}
+  - {step: land, z: 0.9, timeout_s: 40}   # the vehicle is L above the landed load
   - {step: disarm, timeout_s: 40}
 report:
   settle_time_s: 5.0
