@@ -62,6 +62,15 @@ def test_waypoints_without_loop_hold_the_ends():
     assert math.isclose(w.sample(50).yaw[0], -0.5)
 
 
+def test_one_duration_in_a_list_applies_to_every_segment():
+    """The node's trajectory.durations is a double array: [10.0] means 10 s per segment."""
+    pts = [(0, 0, 0.5), (1.2, 1.2, 0.5), (1.2, -1.2, 0.5), (0, 0, 0.5)]
+    one, each = tr.Waypoints(pts, durations=[10.0]), tr.Waypoints(pts, durations=[10.0] * 3)
+    assert list(one.durations) == [10.0, 10.0, 10.0]
+    for t in (3.0, 17.0, 29.0):
+        assert np.array_equal(one.sample(t).pos, each.sample(t).pos)
+
+
 @pytest.mark.parametrize("spec, match", [
     ({"type": "spiral"}, "unknown trajectory type"),
     ({"radius": 1.0}, "type"),

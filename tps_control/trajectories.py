@@ -192,6 +192,8 @@ class Waypoints(Trajectory):
         nseg = len(pts) - 1
         if _is_numeric(durations) and np.ndim(durations) == 0:
             durations = [durations] * nseg
+        elif isinstance(durations, (list, tuple, np.ndarray)) and len(durations) == 1:
+            durations = list(durations) * nseg      # one for all (the node's parameter doc)
         durs = [_number(f"durations[{i}]", d, positive=True, allow_zero=False) for i, d in enumerate(durations)]
         if len(durs) != nseg:
             raise TrajectoryError(f"need {nseg} durations for {nseg} segments, got {len(durs)}")
