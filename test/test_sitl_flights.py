@@ -156,6 +156,36 @@ def test_slung_load_circle_fig_2_10(tmp_path, ros_env, console_script):
     assert result['mission']['completed'] and result['mission']['disarmed']
 
 
+# 2.5.7: the thesis's flights (real IRIS+, real mocap) had a cable-angle std of about 3.2 deg
+# on the square and 5 deg on the circle (1.6 deg for perfect tracking of the circle); the
+# in-process runs (attitude model k_theta_bar = 5 1/s, no noise) 0.64 and 1.84 deg.
+THESIS_CABLE_STD_DEG = {'load_square': 3.2, 'load_circle': 5.0}
+
+
+@pytest.mark.parametrize('name', ['load_hover_pushes', 'load_square', 'load_circle'])
+def test_saturated_load_experiments_of_2_5_7(tmp_path, ros_env, console_script, name):
+    """The three experiments of 2.5.7 through every node with the saturated law, behind the
+    emulated ArduCopter attitude loop (the delay Theorem 2.5.3 is about). Hover and square
+    fly the shipped mission; the circle a 25 s one (metrics after 15 s)."""
+    scn = _short(tmp_path, name) if name == 'load_circle' else SCENARIOS / f'{name}.yaml'
+    r, result, s, _ = _fly(tmp_path, ros_env, console_script, scn, timeout=400)
+    assert r.returncode == 0, _explain(r, result)
+    v = s['vehicles']['/uav1']
+    tr, cb = v['tracking_error'], v['cable_angles']
+    print(f'SITL 2.5.7 {name}: load RMS {1e3 * tr["rms_m"]:.1f} mm, max {1e3 * tr["max_m"]:.1f} mm, '
+          f'cable-angle std x {cb["std_x_deg"]:.2f} y {cb["std_y_deg"]:.2f} deg, max {cb["max_total_deg"]:.1f} deg '
+          f'(thesis flights: {THESIS_CABLE_STD_DEG.get(name, "-")} deg)')
+    assert tr['tracked_body'] == '/load' and tr['samples'] > 1000
+    assert result['mission']['completed'] and result['mission']['disarmed']
+    if name == 'load_hover_pushes':
+        # three pushes (load x, load y, vehicle x): the swing is damped, the load returns
+        assert cb['max_total_deg'] < 15.0 and tr['max_m'] < 0.3
+        assert tr['rms_m'] < 0.05
+    else:
+        assert cb['std_max_deg'] < THESIS_CABLE_STD_DEG[name]
+        assert tr['rms_m'] < 0.2
+
+
 def _stamps(bag, topic, clock=False):
     """Header stamps (or /clock values) of a recorded topic (s)."""
     out = []
