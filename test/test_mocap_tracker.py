@@ -136,6 +136,34 @@ def test_estimate_frames_world_and_body_velocity():
     np.testing.assert_allclose(est.omega_body, 0.0, atol=1e-6)
 
 
+def test_velocity_follows_the_source_clock_not_the_offset_estimate():
+    """QTM frames 10 ms apart on QTM's clock; the node's stamp carries an offset estimate
+    that drops by 1 ms at frame 40 (a frame arrived with less delay). With source_time the
+    filter sees exact intervals; without it, the 1 ms step is a 0.05 m/s error."""
+    def run(with_source_time):
+        tr, worst = BodyTracker('uav1', config()), 0.0
+        for k in range(120):
+            t_src = 5.0 + 0.01 * k
+            stamp = 100.0 + 0.01 * k - (0.001 if k >= 40 else 0.0)
+            raw = pose(stamp, (0.5 * 0.01 * k, 0.0, 1.0),
+                       source_time=t_src if with_source_time else None)
+            est, _ = tr.process(raw, stamp + 0.002)
+            if est is not None and k >= 30:
+                worst = max(worst, abs(est.velocity_world[0] - 0.5))
+        return worst
+    assert run(True) < 1e-6
+    assert run(False) > 0.01
+
+
+def test_source_clock_restart_reacquires():
+    tr = BodyTracker('uav1', config())
+    for k in range(20):
+        tr.process(pose(100.0 + 0.01 * k, source_time=50.0 + 0.01 * k), 100.0 + 0.01 * k)
+    assert tr.state is State.TRACKING
+    est, why = tr.process(pose(100.2, source_time=0.0), 100.2)   # a new QTM measurement
+    assert est is None and why is None and tr.state is State.ACQUIRING
+
+
 # -- stats ----------------------------------------------------------------------------
 
 def test_link_stats_rate_latency_jitter_dropouts():

@@ -50,7 +50,10 @@ class RawPose:
     stamp: capture time on the node clock (s), already corrected by the source (latency,
     clock offset); exactly one of quat_xyzw (x, y, z, w) or rotation (3x3, rb -> mocap);
     frame_number when the protocol has one; visible False when the source reports the body
-    untracked in this frame (e.g. QTM's NaN bodies)."""
+    untracked in this frame (e.g. QTM's NaN bodies); source_time: the capture time on the
+    source's own clock (s) when it has one. The velocity filters take their intervals from
+    source_time: the stamp's clock-offset estimate moves whenever a frame arrives with less
+    delay, and a 1 ms step in it is a 0.05 m/s velocity error at 0.5 m/s and 100 Hz."""
 
     stamp: float
     position: np.ndarray
@@ -58,6 +61,7 @@ class RawPose:
     rotation: Optional[np.ndarray] = None
     frame_number: Optional[int] = None
     visible: bool = True
+    source_time: Optional[float] = None
 
 
 @dataclass(frozen=True)
@@ -138,6 +142,9 @@ class BodyTracker:
         p, R = cfg.offset.apply(*cfg.world.apply(p_M, R_M))
 
         fresh = self.state in (State.NEVER_SEEN, State.STALE)
+        t_filter = raw.stamp if raw.source_time is None else raw.source_time
+        if self._pos.t is not None and not t_filter > self._pos.t:
+            fresh = True                    # the source's clock restarted (a new QTM capture)
         why = None if fresh else check_jump(p, R, raw.stamp, self._ref, cfg.jumps)
         if why is not None:
             self.rejected[why] += 1
@@ -152,8 +159,8 @@ class BodyTracker:
         self._ref = (p, R, raw.stamp)
         self.last_stamp = raw.stamp
         self.accepted += 1
-        _, v, _ = self._pos.update(raw.stamp, p)
-        _, w, _ = self._att.update(raw.stamp, R)
+        _, v, _ = self._pos.update(t_filter, p)
+        _, w, _ = self._att.update(t_filter, R)
         self._good += 1
         if self.state is State.ACQUIRING and self._good >= cfg.recovery_frames:
             self.state = State.TRACKING

@@ -141,7 +141,8 @@ class QualisysSource(ThreadedSource):
         if six_d is None:
             return
         info, bodies = six_d
-        stamp = self.offset.stamp(packet.timestamp * 1e-6, receipt)
+        t_qtm = packet.timestamp * 1e-6
+        stamp = self.offset.stamp(t_qtm, receipt)
         frames = []
         for i, (pos, rot) in enumerate(bodies):
             name = self.body_names[i] if i < len(self.body_names) else f'#{i}'
@@ -150,6 +151,6 @@ class QualisysSource(ThreadedSource):
             frames.append((name, RawPose(stamp=stamp, position=p,
                                          rotation=qtm_rotation(rot.matrix),
                                          frame_number=packet.framenumber,
-                                         visible=visible)))
+                                         visible=visible, source_time=t_qtm)))
         self.status.set(OK, f'streaming from QTM at {self.host}:{self.port}')
         self.on_frames(frames, receipt)
