@@ -27,6 +27,7 @@ from .bridge.link import Link, LinkError, mavlink, read_signing_key
 
 NODE_NAME = "mavlink_bridge"
 EXIT_LINK = 3
+ON_GROUND_M = 0.3   # altitude below which an arm is "on the ground": wait for the take-off
 SEVERITY = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warning", 5: "info", 6: "info", 7: "debug"}
 MAV_STATE = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE", 5: "CRITICAL",
              6: "EMERGENCY", 7: "POWEROFF", 8: "FLIGHT_TERMINATION"}
@@ -173,7 +174,7 @@ def make_node_class():
                 # a SET_ATTITUDE_TARGET would end ArduPilot's take-off: wait until it is done
                 done = (self.altitude is not None and self.altitude >= self.takeoff_alt - 0.05
                         and abs(self.climb_rate) < 0.3)
-                if done or not self.armed:
+                if done:
                     self.get_logger().info(f"take-off complete at {self.altitude} m: forwarding setpoints")
                     self.takeoff_alt = None
                 else:
@@ -347,6 +348,8 @@ def make_node_class():
             self._latch("mode", mode, self.pub_mode, String(data=mode))
             st = MAV_STATE.get(m.system_status, str(m.system_status))
             self._latch("status", st, self.pub_status, String(data=st))
+            if self.armed and not armed:
+                self.takeoff_alt = None            # disarmed: no take-off to wait for
             self.armed, self.mode = armed, mode
             if self.cfg["extnav.enabled"] and not self.origin_sent:
                 c = self.cfg
@@ -463,10 +466,13 @@ def make_node_class():
 
         async def _srv_takeoff(self, request, response):
             alt = self.cfg["takeoff_altitude_m"]
+            # withhold from the request on: a setpoint reaching ArduPilot before the command
+            # makes it "flying" (land_complete false) and the take-off is refused (FAILED)
+            self.takeoff_alt = alt
+            self.last_attitude_target = None       # a setpoint from before the take-off is void
             response.success, response.message = await self._command(commands.takeoff(alt))
-            if response.success:
-                self.takeoff_alt = alt
-                self.last_attitude_target = None   # a setpoint from before the take-off is void
+            if not response.success:
+                self.takeoff_alt = None
             self.get_logger().info(f"service takeoff: success={response.success} {response.message}")
             return response
 
@@ -493,6 +499,12 @@ def make_node_class():
                 return response
             response.success, response.message = await self._command(commands.arm())
             self.get_logger().info(f"service arm: success={response.success} {response.message}")
+            if response.success and (self.altitude is None or self.altitude < ON_GROUND_M):
+                # a controller holding on the ground would make ArduPilot "flying" (a
+                # SET_ATTITUDE_TARGET with thrust ends land_complete) and refuse the take-off
+                self.takeoff_alt = self.cfg["takeoff_altitude_m"]
+                self.get_logger().info("armed on the ground: setpoints withheld until mavlink/takeoff "
+                                       f"has reached {self.takeoff_alt} m")
             return response
 
         # -- diagnostics ----------------------------------------------------------------------------
