@@ -7,9 +7,10 @@ test stays near a minute of wall time: 25 s of trajectory, metrics after 15 s (t
 in-process figures are over [30, 40] s; these laws settle within ~5 s, see
 test_core_quadrotor / test_core_slung_load).
 
-They fly at the scenario's real-time factor (TPS_SITL_TEST_SPEED overrides): 1 for the
-quadrotor, 0.5 for the slung load (two bodies: at 1 the setpoints arrive at ~150 of 200 Hz
-with 0.1 s p99 latency on this 2-core machine, at 0.5 at 195 Hz with 34 ms); at 2 the five
+They fly at the scenario's real-time factor (TPS_SITL_TEST_SPEED overrides), 0.5: at 1 the
+slung load's setpoints arrive at ~150 of 200 Hz with 0.1 s p99 latency on this 2-core
+machine (at 0.5: 199 Hz, 14 ms), and a quadrotor flight now and then sees a 0.3-0.5 s
+odometry stall, after which the controller holds instead of tracking; at 2 the five
 processes saturate the machine and a descheduled mocap_ingest starves the failsafe ladder.
 
 Tolerances against the in-process simulation (README "Results"): the SITL loop adds what the

@@ -6,7 +6,9 @@
 #   tps_sitl run config/scenarios/quadrotor_circle_force.yaml
 description: quadrotor circle, force level -> attitude + thrust setpoints
 vehicle: uav1
-real_time_factor: 1.0
+# 0.5, as the load scenarios: at 1.0 a descheduled process on this 2-core machine now and
+# then stalls the odometry for 0.3-0.5 s and the controller holds (README, tps_sitl)
+real_time_factor: 0.5
 nodes:
   plant:
     executable: sil_plant
@@ -43,6 +45,7 @@ nodes:
       thrust.max_thrust_n: 28.29       # = the plant's vehicle.thrust_max
       poll_rate_hz: 100.0              # incoming MAVLink: telemetry and ACKs
       failsafe.mocap_timeout_s: 1.0    # SIL on a shared machine (config/: 0.5)
+      failsafe.link_timeout_s: 5.0     # HEARTBEAT is 1 Hz of sim time: 2 s of wall at 0.5 (config/: 2)
       setpoint_max_age_s: 0.3
 mission:
   - {step: wait_heartbeat, timeout_s: 60}
