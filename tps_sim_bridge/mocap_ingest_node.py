@@ -16,7 +16,7 @@ Per body ``b`` with output namespace ``ns`` (relative names, so ``-r __ns:=`` pr
   frame_id ``world_frame_id`` (ENU), child_frame_id ``<ns>/base_link``; pose = base_link
   in world; twist = linear and angular velocity of base_link **in the child frame
   (base_link, FLU)**, as nav_msgs/Odometry defines it; covariances diagonal (row-major 6x6);
-* ``<ns>/tracking_lost`` std_msgs/Bool, reliable + transient_local depth 1, on every change
+* ``<ns>/tracking_lost`` std_msgs/Bool, reliable + transient_local depth 10, on every change
   and every ``tracking_lost_period_s``;
 * ``/diagnostics`` diagnostic_msgs/DiagnosticArray every ``diagnostics_period_s`` and on
   every tracking change: one status per body (ERROR when stale or never seen) and one for
@@ -132,9 +132,12 @@ def make_node_class():
     from rclpy.validate_full_topic_name import validate_full_topic_name
     from std_msgs.msg import Bool
 
+    # depth 10, not 1: with keep-last-1 a change published right after the periodic message
+    # replaces it before a slow reader acknowledged it, and the reader (a bag recorder)
+    # reports a lost sample; a depth-1 subscriber still gets only the latest
     latched = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST, depth=1)
+                         history=HistoryPolicy.KEEP_LAST, depth=10)
     diag_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST, depth=10)
 
