@@ -40,14 +40,18 @@ class Sil:
                                         ['mavlink.tcp_port:=0',
                                          f'mavlink.udp_out:=127.0.0.1:{plant_udp_port or self.port}',
                                          *plant_params]), env)
-        self.procs['mocap'] = Proc(_cmd(console_script('mocap_ingest'), MOCAP_YAML, ['use_sim_time:=true']), env)
+        # staleness timeouts 3x config/'s, as the SITL scenarios: the plant is paced by the wall
+        # clock, so a process descheduled on this 2-core machine looks like a mocap outage
+        self.procs['mocap'] = Proc(_cmd(console_script('mocap_ingest'), MOCAP_YAML,
+                                        ['use_sim_time:=true', 'stale_timeout_s:=0.3']), env)
         self.procs['bridge'] = Proc(_cmd(console_script('mavlink_bridge'), BRIDGE_YAML,
                                          [f'connection.url:=udpin:127.0.0.1:{self.port}', 'use_sim_time:=true',
                                           'extnav.message:=both', 'thrust.max_thrust_n:=28.29',
                                           *bridge_params], ns='/uav1'), env)
         if controller is not None:
             self.procs['controller'] = Proc(_cmd(console_script('tps_controller'), CONTROLLER_YAML,
-                                                 ['use_sim_time:=true', *controller], ns='/uav1'), env)
+                                                 ['use_sim_time:=true', 'odom_timeout_s:=0.3', *controller],
+                                                 ns='/uav1'), env)
 
     def output(self, name):
         return self.procs[name].output_so_far()
