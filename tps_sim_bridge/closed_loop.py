@@ -145,7 +145,7 @@ class MocapMeasurement:
 
     def measure(self, t: float, *bodies):
         out = []
-        for f, (p, v) in zip(self.filters, bodies):
+        for f, (p, _true_v) in zip(self.filters, bodies):   # velocity: the filter's, as mocap_ingest
             p_m = np.asarray(p, float) + self.rng.normal(0.0, self.noise, 3)
             _, v_m, _ = f.update(t, p_m)     # the first frame initialises at rest: start at rest
             out.append((p_m, v_m))
