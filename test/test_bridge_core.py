@@ -129,21 +129,35 @@ def test_rates_target_converts_flu_to_frd_and_uses_mask_128():
     setpoints.check_attitude_mask(t.type_mask)
 
 
-@given(fx=finite, fy=finite, fz=st.floats(0.5, 50), yaw=st.floats(-math.pi, math.pi),
-       w=st.tuples(finite, finite, finite))
+@given(p=st.tuples(finite, finite, st.floats(0.2, 10)), yaw=st.floats(-3 * math.pi, 3 * math.pi))
 @settings(max_examples=100, deadline=None)
-def test_neutral_setpoint_keeps_thrust_and_removes_motion(fx, fy, fz, yaw, w):
-    rates = setpoints.neutral_target(setpoints.rates_target(fz, w, MODEL), yaw)
-    assert rates.type_mask == 128 and rates.body_rates_frd == (0.0, 0.0, 0.0)
-    assert rates.thrust == setpoints.rates_target(fz, w, MODEL).thrust
-    tilted = setpoints.force_attitude_target((fx, fy, fz), 0.3, MODEL)
-    level = setpoints.neutral_target(tilted, yaw)
-    assert level.type_mask == 7 and level.thrust == tilted.thrust
-    R_ned_frd = quat_to_rot(frames_ned.from_wxyz(level.q_wxyz))
-    assert np.allclose(R_ned_frd[:, 2], (0.0, 0.0, 1.0), atol=1e-12)     # body down = NED down
-    x_ned = R_ned_frd[:, 0]
-    assert math.remainder(math.atan2(x_ned[1], x_ned[0]) - (math.pi / 2 - yaw), 2 * math.pi) \
-        == pytest.approx(0, abs=1e-9)
+def test_stale_hold_is_a_position_target_the_plant_holds_in_enu(p, yaw):
+    """The bridge's stale-stream hold, packed to MAVLink bytes and parsed by the plant's
+    ArduPilot model: position-only GUIDED target at the mocap position and heading."""
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+    from test_autopilot_copter import flying_guided
+    from tps_sim_bridge.autopilot.copter import Copter, CopterConfig
+    h = setpoints.hold_position_target(p, yaw)
+    assert h.type_mask == 56 | 448 | 2048 and h.coordinate_frame == 1
+    link = mav.MAVLink(None, srcSystem=255, srcComponent=190)
+    wire = mav.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, h.coordinate_frame, h.type_mask, *h.position_ned, 0, 0, 0, 0, 0, 0, h.yaw_ned, 0).pack(link)
+    msg = mav.MAVLink(None).decode(bytearray(wire))
+    c = flying_guided(Copter(CopterConfig(require_external_nav=False)))
+    c.handle(msg, 0.1)
+    assert c.submode == "pos"
+    assert np.allclose(c.pos.p_t, p, atol=1e-5)                       # float32 on the wire
+    assert math.remainder(c._yaw_target - yaw, 2 * math.pi) == pytest.approx(0, abs=1e-6)
+    assert c._yaw_rate == 0.0
+
+
+def test_stale_hold_refuses_bad_position():
+    with pytest.raises(setpoints.SetpointError, match="hold position .*not finite"):
+        setpoints.hold_position_target((0.0, math.nan, 1.0), 0.0)
+    with pytest.raises(setpoints.SetpointError, match="hold yaw .*not finite"):
+        setpoints.hold_position_target((0.0, 0.0, 1.0), math.inf)
+    with pytest.raises(setpoints.SetpointError, match=r"shape \(2,\)"):
+        setpoints.hold_position_target((0.0, 1.0), 0.0)
 
 
 @pytest.mark.parametrize("mask", [1, 2, 4, 3, 5, 6, 128 | 1, 128 | 6])

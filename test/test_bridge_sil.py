@@ -160,22 +160,23 @@ def _sim_wait(cli, seconds):
     return [s for s in cli.truth if s[0] >= t0]
 
 
-def test_setpoint_stream_stops_plant_levels_and_holds(sil_factory):
+def test_setpoint_stream_stops_plant_holds_position(sil_factory):
+    """The controller dies mid-hover: the bridge stops forwarding and sends one position hold at
+    the mocap position, and the plant's GUIDED position controller holds there (without it the
+    last thrust+rate target acts open loop for GUID_TIMEOUT = 3 s: a 0.3 m sink was seen)."""
     sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT, controller=('output_level:=thrust_rates',))
     _hover_with_controller(sil, cli)
     sil.procs['controller'].stop()                 # the setpoint stream ends
     assert cli.wait_for(lambda: any('ACTIVE -> SETPOINT_STALE' in f for f in cli.failsafe), 10), cli.failsafe
-    after = _sim_wait(cli, 6.0)                    # past GUID_TIMEOUT = 3 s
-    t0 = after[0][0]
-    assert 'sent the neutral setpoint (thrust' in sil.output('bridge'), sil.output('bridge')[-2000:]
-    # the bridge's neutral setpoint (last thrust, zero rates) acts until GUID_TIMEOUT: the
-    # attitude stays where it was instead of integrating the last rate for 3 s
-    stale_tilt = max(a for t, a in cli.tilts if t0 <= t <= t0 + 3.0)
-    assert stale_tilt < math.radians(0.5), math.degrees(stale_tilt)
-    # then ArduPilot levels and holds altitude
-    held = [z for t, *_, z in after if t >= t0 + 4.5]
-    assert max(held) - min(held) < 0.05 and min(held) > 0.3, (min(held), max(held))
-    assert cli.tilt < math.radians(2.0), math.degrees(cli.tilt)
+    after = _sim_wait(cli, 8.0)                    # well past GUID_TIMEOUT = 3 s
+    assert sil.procs['bridge'].wait_for_text('sent a position hold at', 5), sil.output('bridge')[-2000:]
+    _, x0, y0, z0 = after[0]
+    drift = max(math.hypot(x - x0, y - y0) for _, x, y, _ in after)
+    sink = max(abs(z - z0) for *_, z in after)
+    print(f'stale hold: max horizontal drift {drift * 1e3:.1f} mm, max altitude change {sink * 1e3:.1f} mm, '
+          f'max tilt {math.degrees(max(a for t, a in cli.tilts if t >= after[0][0])):.2f} deg over 8 s')
+    assert drift < 0.1 and sink < 0.05, (drift, sink)
+    assert max(a for t, a in cli.tilts if t >= after[0][0]) < math.radians(3.0)
     assert cli.armed is True and cli.mode == 'GUIDED'
     assert not any('LAND' in f for f in cli.failsafe), cli.failsafe
 

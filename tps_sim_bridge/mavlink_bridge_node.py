@@ -91,7 +91,7 @@ def make_node_class():
                                           "setpoints_invalid", "setpoints_withheld", "saturated",
                                           "extnav_sent", "odom_invalid", "statustext")}
             self.last_setpoint_error = ""
-            self.last_attitude_target = None   # the last SET_ATTITUDE_TARGET sent (for the stale rung)
+            self.holdable = False   # setpoints went out since the last take-off request / hold
             self.takeoff_alt: Optional[float] = None   # set while a GUIDED take-off is climbing
             self.altitude: Optional[float] = None
             self.climb_rate = 0.0
@@ -215,6 +215,7 @@ def make_node_class():
                         self._boot_ms(), self.cfg["target_system"], self.cfg["target_component"],
                         a.coordinate_frame, a.type_mask, 0, 0, 0, 0, 0, 0, *a.accel_ned, 0, 0)
                     self.counts["setpoints_sent"] += 1
+                    self.holdable = True
                 else:
                     rc = setpoints.rc_override(force, yaw, self.yaw_enu, self.cfg.model, self.cfg.rc, self.voltage)
                     self.counts["saturated"] += rc.saturated
@@ -222,17 +223,18 @@ def make_node_class():
                         self.cfg["target_system"], self.cfg["target_component"],
                         rc.roll, rc.pitch, rc.throttle, rc.yaw, 65535, 65535, 65535, 65535)
                     self.counts["setpoints_sent"] += 1
+                    self.holdable = True
             except ValueError as err:
                 self._encode_failed(err)
 
         def _send_attitude(self, t):
             setpoints.check_attitude_mask(t.type_mask)
-            self.last_attitude_target = t
             self.counts["saturated"] += t.saturated
             self.link.mav.set_attitude_target_send(
                 self._boot_ms(), self.cfg["target_system"], self.cfg["target_component"], t.type_mask,
                 list(t.q_wxyz), *t.body_rates_frd, t.thrust)
             self.counts["setpoints_sent"] += 1
+            self.holdable = True
 
         def _boot_ms(self) -> int:
             return int(time.monotonic() * 1000) & 0xFFFFFFFF
@@ -292,22 +294,30 @@ def make_node_class():
                 text = str(tr)
                 self._log("warning" if tr.command or tr.to == "LINK_LOST" else "info", f"failsafe {text}")
                 self.pub_failsafe.publish(String(data=text))
-                # not during a take-off: any SET_ATTITUDE_TARGET would end it
-                if (tr.to == "SETPOINT_STALE" and self.last_attitude_target is not None
+                # not during a take-off (a new target would end it), and only after setpoints
+                # went out: a stale stream that never started has nothing to hold after
+                if (tr.to == "SETPOINT_STALE" and self.holdable
                         and self.takeoff_alt is None and self.mode == "GUIDED"):
-                    self._send_neutral()
+                    self._send_hold()
                 if tr.command:
                     cmd = commands.set_mode(tr.command)
                     self.tracker.pending.pop(cmd.command, None)   # the failsafe mode wins
                     self.tracker.start(cmd, None, time.monotonic())
 
-        def _send_neutral(self):
-            t = setpoints.neutral_target(self.last_attitude_target, self.yaw_enu)
-            self._send_attitude(t)
-            self.last_attitude_target = None       # once per stale episode
-            self._log("warning", f"setpoint stream stale: sent the neutral setpoint (thrust {t.thrust:.3f}, "
-                      f"{'rates zero' if t.type_mask == setpoints.MASK_RATES else 'level at current yaw'}); "
-                      "GUID_TIMEOUT levels and holds after it")
+        def _send_hold(self):
+            if self.inputs.position_enu is None:
+                self._log("warning", "setpoint stream stale: no mocap position to hold; "
+                          "GUID_TIMEOUT levels and holds altitude after the last setpoint")
+                return
+            h = setpoints.hold_position_target(self.inputs.position_enu, self.yaw_enu)
+            self.link.mav.set_position_target_local_ned_send(
+                self._boot_ms(), self.cfg["target_system"], self.cfg["target_component"],
+                h.coordinate_frame, h.type_mask, *h.position_ned, 0, 0, 0, 0, 0, 0, h.yaw_ned, 0)
+            self.holdable = False                  # once per stale episode
+            x, y, z = self.inputs.position_enu
+            self._log("warning", f"setpoint stream stale: sent a position hold at ({x:.2f}, {y:.2f}, "
+                      f"{z:.2f}) m ENU, yaw {math.degrees(self.yaw_enu):.1f} deg; ArduPilot's position "
+                      "controller holds until the stream resumes")
 
         # -- incoming MAVLink -----------------------------------------------------------------
         def _poll(self):
@@ -380,9 +390,15 @@ def make_node_class():
                     self.get_logger().info(f"autopilot {key}: {value}")
 
         def _mav_COMMAND_ACK(self, m):
+            pending = self.tracker.pending.get(m.command)
             out = self.tracker.on_ack(m.command, m.result, time.monotonic())
-            if out is not None:
-                self._finish(out)
+            if out is None:
+                return
+            if out.success and pending.cmd.command == commands.MAV_CMD_DO_SET_MODE:
+                # ArduPilot acks after switching; the 1 Hz heartbeat may say so only later, and
+                # the stale rung must not send a GUIDED hold meanwhile
+                self.mode = commands.MODE_NAMES[int(pending.cmd.params[1])]
+            self._finish(out)
 
         def _mav_STATUSTEXT(self, m):
             self.counts["statustext"] += 1
@@ -469,7 +485,7 @@ def make_node_class():
             # withhold from the request on: a setpoint reaching ArduPilot before the command
             # makes it "flying" (land_complete false) and the take-off is refused (FAILED)
             self.takeoff_alt = alt
-            self.last_attitude_target = None       # a setpoint from before the take-off is void
+            self.holdable = False                  # a stream from before the take-off is void
             response.success, response.message = await self._command(commands.takeoff(alt))
             if not response.success:
                 self.takeoff_alt = None

@@ -1,9 +1,10 @@
 """The bridge's failsafe ladder as a pure state machine with injected time (no rclpy).
 
 States: ``DISARMED`` -> (armed) ``ACTIVE`` (setpoints forwarded) <-> ``SETPOINT_STALE``
-(no accepted setpoint for ``setpoint_timeout_s``: forwarding stops, the node sends one
-neutral setpoint, ``setpoints.neutral_target``, and ArduPilot's own GUID_TIMEOUT levels the
-vehicle and holds) -> ``BRAKE`` (optional, ``brake_s``) -> ``LAND``.
+(no accepted setpoint for ``setpoint_timeout_s``: forwarding stops and the node sends one
+position hold at the mocap position, ``setpoints.hold_position_target``, which ArduPilot's
+GUIDED position controller holds; were it lost, GUID_TIMEOUT levels and holds altitude)
+-> ``BRAKE`` (optional, ``brake_s``) -> ``LAND``.
 LAND is entered on mocap tracking lost (the ``tracking_lost`` flag or no odometry for
 ``mocap_timeout_s``), on a controller ``ABORT: ...`` request or on leaving the geofence
 box, and is latched until the vehicle reports disarmed. A ``HOLD: ...`` request is only
@@ -137,7 +138,7 @@ class Ladder:
                      and now - x.last_setpoint_t <= self.cfg.setpoint_timeout_s)
             if self.state == ACTIVE and not fresh:
                 self._go(now, STALE, f"no setpoint for {self.cfg.setpoint_timeout_s} s: "
-                         "forwarding stopped, autopilot GUID_TIMEOUT holds", out)
+                         "forwarding stopped, the bridge sends a position hold", out)
             elif self.state == STALE and fresh:
                 self._go(now, ACTIVE, "setpoints resumed", out)
         elif self.state == BRAKE and now - self._brake_since >= self.cfg.brake_s:

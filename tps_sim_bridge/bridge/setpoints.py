@@ -43,6 +43,7 @@ RATE_BITS = ROLL_RATE_IGNORE | PITCH_RATE_IGNORE | YAW_RATE_IGNORE
 MASK_RATES = ATTITUDE_IGNORE                    # 128
 MASK_ATTITUDE = RATE_BITS                       # 7
 MASK_ACCEL_ONLY = 7 | 56 | 1024 | 2048          # 3135
+MASK_POSITION_YAW = 56 | 448 | 2048            # 2552: velocity, acceleration, yaw rate ignored
 POSITION_TARGET_FORCE_SET = 512
 MAV_FRAME_LOCAL_NED = 1
 MIN_THRUST_N = 1e-3
@@ -67,6 +68,15 @@ class AccelTarget:
     """SET_POSITION_TARGET_LOCAL_NED, acceleration only (m/s^2, NED, gravity excluded)."""
     accel_ned: tuple
     type_mask: int = MASK_ACCEL_ONLY
+    coordinate_frame: int = MAV_FRAME_LOCAL_NED
+
+
+@dataclass(frozen=True)
+class PositionTarget:
+    """SET_POSITION_TARGET_LOCAL_NED, position (m, NED) and yaw (rad, NED) only."""
+    position_ned: tuple
+    yaw_ned: float
+    type_mask: int = MASK_POSITION_YAW
     coordinate_frame: int = MAV_FRAME_LOCAL_NED
 
 
@@ -141,20 +151,22 @@ def force_attitude_target(force_enu, yaw_enu: float, model: ThrustModel,
     return AttitudeTarget(MASK_ATTITUDE, tuple(frames_ned.to_wxyz(q)), (0.0, 0.0, 0.0), u, sat)
 
 
-def neutral_target(last: AttitudeTarget, yaw_enu: float) -> AttitudeTarget:
-    """The setpoint the bridge sends once when the controller's stream goes stale: ``last``'s
-    thrust with the motion taken out, for ArduPilot to hold until its GUID_TIMEOUT levels.
+def hold_position_target(position_enu, yaw_enu: float) -> PositionTarget:
+    """The setpoint the bridge sends once when the controller's stream goes stale: hold
+    ``position_enu`` (m, ENU, the last mocap position) at heading ``yaw_enu`` (rad, ENU).
 
-    Rates path (mask 128): body rates zero, so the attitude freezes where it is instead of
-    integrating the last rate for GUID_TIMEOUT seconds (0.01 rad/s held for 3 s is 1.7 deg
-    of tilt and a drift that angle mode never brakes). Attitude path (mask 7): level at
-    ``yaw_enu`` (what GUID_TIMEOUT will do anyway, done now)."""
-    check_attitude_mask(last.type_mask)
-    if last.type_mask == MASK_RATES:
-        return AttitudeTarget(MASK_RATES, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), last.thrust)
-    level, _ = attitude_from_force((0.0, 0.0, 1.0), yaw_enu)
-    q = rot_to_quat(frames_ned.rot_enu_flu_to_ned_frd(level))
-    return AttitudeTarget(MASK_ATTITUDE, tuple(frames_ned.to_wxyz(q)), (0.0, 0.0, 0.0), last.thrust)
+    Position only (velocity, acceleration and yaw rate ignored): ArduPilot's GUIDED switches
+    to its position controller at once (ModeGuided::set_destination, no timeout), on the EKF's
+    external-nav estimate. Stopping the stream alone would leave the last thrust+rate target
+    acting open loop until GUID_TIMEOUT (3 s: a 0.6 % thrust error is a 0.3 m sink, a residual
+    0.01 rad/s a 1.7 deg tilt), after which ArduPilot levels and holds altitude but not
+    position. If this one message is lost, that GUID_TIMEOUT behaviour is the fallback."""
+    p = _finite("hold position", position_enu)
+    _finite("hold yaw", [yaw_enu])
+    if p.shape != (3,):
+        raise SetpointError(f"hold position: shape {p.shape}, need (3,)")
+    yaw_ned = math.remainder(math.pi / 2 - yaw_enu, 2 * math.pi)
+    return PositionTarget(tuple(frames_ned.enu_to_ned(p).tolist()), yaw_ned)
 
 
 def accel_target(force_enu, mass_kg: float) -> AccelTarget:
