@@ -310,3 +310,28 @@ def test_the_node_adapter_freezes_b_hat_while_landing():
         for k in range(3):
             adapter.core.update(10.0 * len(mode) + 0.005 * k, P, np.zeros(3), p, np.zeros(3))
         assert (est.b_hat != b0) == moves, (mode, b0, est.b_hat)
+
+
+def test_command_delay_applies_the_force_computed_n_samples_earlier():
+    """fly_slung_load's transport delay (the SITL reference in test_sitl_flights): the real
+    plant, its advance() recorded, gets force k - n at sample k and force 0 before."""
+    from tps_sim_bridge.closed_loop import delay_in_samples
+
+    class RecordingPlant(SlungLoadPlant):
+        def advance(self, duration, force, max_step=1e-3):
+            applied.append(np.array(force))
+            super().advance(duration, force, max_step)
+
+    n = 4
+    applied = []
+    plant = RecordingPlant(PRM, SlungLoadState.hanging((0.3, 0, 0), PRM.L), disturbance=0.2)
+    log = fly_slung_load(SlungLoadController(PRM, FIG_2_10), plant, 0.5, command_delay_s=n / 200.0)
+    computed = log.force
+    assert len(applied) == len(computed) - 1 == 100
+    for k, f in enumerate(applied):
+        assert np.array_equal(f, computed[max(k - n, 0)]), k
+    assert not np.allclose(computed[0], computed[n])      # the shift is visible
+    with pytest.raises(ValueError, match=r"command delay 0.0123 s: must be a whole number"):
+        delay_in_samples(0.0123, 200.0)
+    with pytest.raises(ValueError, match=r"command delay -0.005 s"):
+        delay_in_samples(-0.005, 200.0)

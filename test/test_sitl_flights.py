@@ -106,11 +106,12 @@ def test_quadrotor_circle(tmp_path, ros_env, console_script, level):
     assert result['mission']['completed'] and result['mission']['disarmed']
 
 
-def _inprocess_fig_2_10(fly_s, settle_s):
+def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):
     """The same flight in process, with what the SITL plant and mocap add that the thesis's
     Fig 2.10 leaves out: the scenario's attitude inner loop (2.5.26) with its k_theta_bar,
-    and the mocap chain (0.5 mm noise, mocap_ingest's velocity filters). (RMS load error over
-    [settle_s, fly_s] of trajectory time, final b_hat.)"""
+    and the mocap chain (0.5 mm noise, mocap_ingest's velocity filters); ``delay_s`` of
+    transport between measurement and plant. (RMS load error over [settle_s, fly_s] of
+    trajectory time, final b_hat.)"""
     from tps_control import trajectories
     from tps_control.disturbance import ThrustDisturbanceEstimator
     from tps_control.slung_load import SlungLoadController, SlungLoadParams
@@ -128,14 +129,17 @@ def _inprocess_fig_2_10(fly_s, settle_s):
     plant = SlungLoadPlant(prm, SlungLoadState.hanging((0, 0, 0), prm.L), disturbance=B_TRUE,
                            k_theta_bar=plant_p['inner.k_theta_bar'])
     log = fly_slung_load(SlungLoadController(prm, circle, estimator=est), plant, fly_s,
-                         mocap=MocapMeasurement(2))
+                         mocap=MocapMeasurement(2), command_delay_s=delay_s)
     return log.rms_position_error(settle_s, fly_s), float(log.b_hat[-1])
 
 
-# SITL adds to that in-process loop: the MAVLink/DDS transport (setpoint latency median
-# 10-20 ms), the mocap's 5 ms and the take-off's swing; measured +57 mm at real-time factor
-# 0.5 (README, tps_sitl). The load trails on the circle: the error grows with the delay.
-FIG_2_10_SITL_EXTRA_M = 0.1
+# SITL adds a transport delay to that in-process loop: the mocap's 5 ms, DDS, the controller's
+# sample hold, MAVLink and the plant's tick. The load trails on the circle, and in process the
+# RMS grows by 2.5 mm per ms of command delay (113 / 137 / 162 / 189 / 217 mm at 0 / 10 / 20 /
+# 30 / 40 ms). Eight SITL runs gave 150-199 mm (15-35 ms) and a ninth failed the scenario's
+# former 0.2 m criterion: the band is [0, 40] ms of delay, 20 mm either side.
+FIG_2_10_SITL_DELAY_S = 0.04
+FIG_2_10_SITL_MARGIN_M = 0.02
 
 
 def test_slung_load_circle_fig_2_10(tmp_path, ros_env, console_script):
@@ -147,11 +151,13 @@ def test_slung_load_circle_fig_2_10(tmp_path, ros_env, console_script):
     v = s['vehicles']['/uav1']
     tr, es = v['tracking_error'], v['estimator']
     rms_ip, b_ip = _inprocess_fig_2_10(fly_s, settle_s)
+    rms_late, _ = _inprocess_fig_2_10(fly_s, settle_s, FIG_2_10_SITL_DELAY_S)
     print(f'SITL Fig 2.10: load RMS {1e3 * tr["rms_m"]:.1f} mm (in process, same inner loop and mocap: '
-          f'{1e3 * rms_ip:.1f} mm; thesis loop: 4.9 mm), b_hat {es["final_b_hat"]} (in process {b_ip:.3f}, '
+          f'{1e3 * rms_ip:.1f} mm, {1e3 * rms_late:.1f} mm with {1e3 * FIG_2_10_SITL_DELAY_S:.0f} ms '
+          f'transport delay; thesis loop: 4.9 mm), b_hat {es["final_b_hat"]} (in process {b_ip:.3f}, '
           f'true {B_TRUE}), cable std {v["cable_angles"]["std_max_deg"]:.1f} deg')
     assert tr['tracked_body'] == '/load' and tr['samples'] > 1000
-    assert abs(tr['rms_m'] - rms_ip) < FIG_2_10_SITL_EXTRA_M
+    assert rms_ip - FIG_2_10_SITL_MARGIN_M < tr['rms_m'] < rms_late + FIG_2_10_SITL_MARGIN_M
     # b_hat also absorbs the bridge's thrust-model mismatch with the plant: 0.05 N
     assert abs(es['final_b_hat'][0] - B_TRUE) < 0.05
     assert result['mission']['completed'] and result['mission']['disarmed']

@@ -2,6 +2,7 @@
 driving a core plant integrated at a finer fixed step. No rclpy, no wall clock."""
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 
@@ -93,18 +94,33 @@ class SlungLoadLog(TrackingLog):
         return float(np.degrees(np.max(np.std(self.cable_angles[self.window(t0, t1)], axis=0))))
 
 
-def _sampled_loop(plant, duration: float, control_rate: float, physics_step: float, control) -> list:
-    """control(t, state) -> (log row, plant inputs held until the next sample)."""
+def _sampled_loop(plant, duration: float, control_rate: float, physics_step: float, control,
+                  delay_samples: int = 0) -> list:
+    """control(t, state) -> (log row, plant inputs held until the next sample). With
+    ``delay_samples`` = n the plant gets the inputs computed n samples earlier (the first
+    sample's until then): a transport delay of n / control_rate s between the measurement
+    and the actuator."""
     dt = 1.0 / control_rate
     steps = int(round(duration * control_rate))
-    rows = []
+    rows, queue = [], collections.deque()
     for k in range(steps + 1):
         row, hold = control(plant.t, plant.state)
         rows.append(row)
         if k == steps:
             break
-        plant.advance(dt, *hold, max_step=physics_step)
+        queue.append(hold)
+        plant.advance(dt, *(queue.popleft() if len(queue) > delay_samples else queue[0]),
+                      max_step=physics_step)
     return [np.array(c) for c in zip(*rows)]
+
+
+def delay_in_samples(delay_s: float, control_rate: float) -> int:
+    """A transport delay (s) as whole control periods; one that is not a multiple is refused."""
+    n = delay_s * control_rate
+    if not (math.isfinite(n) and n >= 0 and abs(n - round(n)) < 1e-6):
+        raise ValueError(f"command delay {delay_s!r} s: must be a whole number of control periods "
+                         f"(1/{control_rate} s) and >= 0")
+    return int(round(n))
 
 
 def fly_quadrotor(controller: QuadrotorController, plant: QuadrotorPlant, duration: float,
@@ -154,9 +170,12 @@ class MocapMeasurement:
 
 def fly_slung_load(controller: SlungLoadController | SaturatedLoadController, plant: SlungLoadPlant,
                    duration: float, control_rate: float = 200.0, physics_step: float = 1e-3,
-                   mocap: MocapMeasurement | None = None) -> SlungLoadLog:
+                   mocap: MocapMeasurement | None = None, command_delay_s: float = 0.0) -> SlungLoadLog:
     """Slung-load closed loop (either law); cmd.force_world is held for 1/control_rate s.
-    With ``mocap`` the controller sees measured states (MocapMeasurement), else the truth."""
+    With ``mocap`` the controller sees measured states (MocapMeasurement), else the truth;
+    ``command_delay_s`` delays each force to the plant (the SITL's mocap-to-autopilot
+    transport), a multiple of 1/control_rate."""
+    delay = delay_in_samples(command_delay_s, control_rate)
     def control(t, s):
         if mocap is None:
             cmd = controller.update(t, s.P, s.V, s.p, s.v)
@@ -167,7 +186,7 @@ def fly_slung_load(controller: SlungLoadController | SaturatedLoadController, pl
                plant.cable_angles(), plant.taut, cmd)
         return row, (cmd.force_world,)
 
-    return SlungLoadLog(*_sampled_loop(plant, duration, control_rate, physics_step, control))
+    return SlungLoadLog(*_sampled_loop(plant, duration, control_rate, physics_step, control, delay))
 
 
 def settle_time(log: TrackingLog, tol: float) -> float:
