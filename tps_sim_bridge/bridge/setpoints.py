@@ -12,7 +12,9 @@ Verified in ArduPilot's ArduCopter/GCS_MAVLink_Copter.cpp (master, 2025):
   used is rejected; acceleration-only is type_mask 3135 = position (7) + velocity (56) +
   yaw (1024) + yaw rate (2048) ignored, in MAV_FRAME_LOCAL_NED; it becomes
   ``set_accel`` (kinematic acceleration, gravity excluded), components must be finite and
-  below 1000 m/s^2 (``sane_vel_or_acc_vector``).
+  below 1000 m/s^2 (``sane_vel_or_acc_vector``). Position with yaw is type_mask 2552 =
+  velocity (56) + acceleration (448) + yaw rate (2048) ignored: ``set_destination``, held
+  by the position controller without a timeout (the stale-stream hold).
 * STABILIZE, RC override: roll/pitch sticks scale to ANGLE_MAX (``ROLL_PITCH_YAW_INPUT_MAX``
   = 4500 at full stick), circular limit, then "lateral tilt to euler roll":
   roll_euler = atan(cos(pitch) tan(roll_stick)), which :func:`rc_override` inverts; the
