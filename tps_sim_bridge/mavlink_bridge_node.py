@@ -28,6 +28,8 @@ from .bridge.link import Link, LinkError, mavlink, read_signing_key
 NODE_NAME = "mavlink_bridge"
 EXIT_LINK = 3
 ON_GROUND_M = 0.3   # altitude below which an arm is "on the ground": wait for the take-off
+HOLD_RESEND_S = 0.5  # the stale rung repeats its position hold: one lost datagram must not leave
+                     # the last thrust+rate target acting open loop until GUID_TIMEOUT
 SEVERITY = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warning", 5: "info", 6: "info", 7: "debug"}
 MAV_STATE = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE", 5: "CRITICAL",
              6: "EMERGENCY", 7: "POWEROFF", 8: "FLIGHT_TERMINATION"}
@@ -89,9 +91,11 @@ def make_node_class():
             self.origin_sent = False
             self.counts = {k: 0 for k in ("setpoints_in", "setpoints_sent", "setpoints_stale",
                                           "setpoints_invalid", "setpoints_withheld", "saturated",
-                                          "extnav_sent", "odom_invalid", "statustext")}
+                                          "extnav_sent", "odom_invalid", "statustext", "holds_sent")}
             self.last_setpoint_error = ""
             self.holdable = False   # setpoints went out since the last take-off request / hold
+            self.hold: Optional[setpoints.PositionTarget] = None   # the stale rung's anchor
+            self.hold_sent_t = 0.0
             self.takeoff_alt: Optional[float] = None   # set while a GUIDED take-off is climbing
             self.altitude: Optional[float] = None
             self.climb_rate = 0.0
@@ -309,15 +313,29 @@ def make_node_class():
                 self._log("warning", "setpoint stream stale: no mocap position to hold; "
                           "GUID_TIMEOUT levels and holds altitude after the last setpoint")
                 return
-            h = setpoints.hold_position_target(self.inputs.position_enu, self.yaw_enu)
+            self.hold = setpoints.hold_position_target(self.inputs.position_enu, self.yaw_enu)
+            self.holdable = False                  # one anchor per stale episode
+            self._put_hold(time.monotonic())
+            x, y, z = self.inputs.position_enu
+            self._log("warning", f"setpoint stream stale: sent a position hold at ({x:.2f}, {y:.2f}, "
+                      f"{z:.2f}) m ENU, yaw {math.degrees(self.yaw_enu):.1f} deg, repeated every "
+                      f"{HOLD_RESEND_S} s; ArduPilot's position controller holds until the stream resumes")
+
+        def _put_hold(self, mono):
+            h = self.hold
             self.link.mav.set_position_target_local_ned_send(
                 self._boot_ms(), self.cfg["target_system"], self.cfg["target_component"],
                 h.coordinate_frame, h.type_mask, *h.position_ned, 0, 0, 0, 0, 0, 0, h.yaw_ned, 0)
-            self.holdable = False                  # once per stale episode
-            x, y, z = self.inputs.position_enu
-            self._log("warning", f"setpoint stream stale: sent a position hold at ({x:.2f}, {y:.2f}, "
-                      f"{z:.2f}) m ENU, yaw {math.degrees(self.yaw_enu):.1f} deg; ArduPilot's position "
-                      "controller holds until the stream resumes")
+            self.counts["holds_sent"] += 1
+            self.hold_sent_t = mono
+
+        def _repeat_hold(self, mono):
+            if self.hold is None:
+                return
+            if self.ladder.state != "SETPOINT_STALE" or self.mode != "GUIDED" or self.takeoff_alt is not None:
+                self.hold = None                   # stream resumed, LAND, or another mode
+            elif mono - self.hold_sent_t >= HOLD_RESEND_S:
+                self._put_hold(mono)
 
         # -- incoming MAVLink -----------------------------------------------------------------
         def _poll(self):
@@ -326,6 +344,7 @@ def make_node_class():
                 handler = getattr(self, "_mav_" + msg.get_type(), None)
                 if handler is not None:
                     handler(msg)
+            self._repeat_hold(mono)
             for cmd, attempt in self.tracker.to_send(mono):
                 self.link.mav.command_long_send(self.cfg["target_system"], self.cfg["target_component"],
                                                 cmd.command, attempt, *cmd.params)

@@ -1,9 +1,9 @@
 """The bridge's failsafe ladder as a pure state machine with injected time (no rclpy).
 
 States: ``DISARMED`` -> (armed) ``ACTIVE`` (setpoints forwarded) <-> ``SETPOINT_STALE``
-(no accepted setpoint for ``setpoint_timeout_s``: forwarding stops and the node sends one
-position hold at the mocap position, ``setpoints.hold_position_target``, which ArduPilot's
-GUIDED position controller holds; were it lost, GUID_TIMEOUT levels and holds altitude)
+(no accepted setpoint for ``setpoint_timeout_s``: forwarding stops and the node sends a
+position hold at the mocap position, ``setpoints.hold_position_target``, repeated while stale,
+which ArduPilot's GUIDED position controller holds; were all lost, GUID_TIMEOUT levels)
 -> ``BRAKE`` (optional, ``brake_s``) -> ``LAND``.
 LAND is entered on mocap tracking lost (the ``tracking_lost`` flag or no odometry for
 ``mocap_timeout_s``), on a controller ``ABORT: ...`` request or on leaving the geofence

@@ -154,7 +154,7 @@ def force_attitude_target(force_enu, yaw_enu: float, model: ThrustModel,
 
 
 def hold_position_target(position_enu, yaw_enu: float) -> PositionTarget:
-    """The setpoint the bridge sends once when the controller's stream goes stale: hold
+    """The setpoint the bridge sends (and repeats) when the controller's stream goes stale: hold
     ``position_enu`` (m, ENU, the last mocap position) at heading ``yaw_enu`` (rad, ENU).
 
     Position only (velocity, acceleration and yaw rate ignored): ArduPilot's GUIDED switches
@@ -162,7 +162,7 @@ def hold_position_target(position_enu, yaw_enu: float) -> PositionTarget:
     external-nav estimate. Stopping the stream alone would leave the last thrust+rate target
     acting open loop until GUID_TIMEOUT (3 s: a 0.6 % thrust error is a 0.3 m sink, a residual
     0.01 rad/s a 1.7 deg tilt), after which ArduPilot levels and holds altitude but not
-    position. If this one message is lost, that GUID_TIMEOUT behaviour is the fallback."""
+    position. If every hold is lost, that GUID_TIMEOUT behaviour is the fallback."""
     p = _finite("hold position", position_enu)
     _finite("hold yaw", [yaw_enu])
     if p.shape != (3,):
