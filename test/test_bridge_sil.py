@@ -95,7 +95,7 @@ def _circle_errors(window):
     return max(radial), max(vertical)
 
 
-@pytest.mark.parametrize('path,level', [('rates', 'thrust_rates'), ('attitude', 'force')])
+@pytest.mark.parametrize('path,level', [('rates', 'thrust_rates'), ('attitude', 'force'), ('accel', 'force')])
 def test_circle_through_the_plant(sil_factory, path, level):
     sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT, bridge_params=(f'setpoint_path:={path}',),
                            controller=(f'output_level:={level}',))
