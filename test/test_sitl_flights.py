@@ -136,7 +136,7 @@ def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):
 # SITL adds a transport delay to that in-process loop: the mocap's 5 ms, DDS, the controller's
 # sample hold, MAVLink and the plant's tick. The load trails on the circle, and in process the
 # RMS grows by 2.5 mm per ms of command delay (113 / 137 / 162 / 189 / 217 mm at 0 / 10 / 20 /
-# 30 / 40 ms). Eight SITL runs gave 150-199 mm (15-35 ms) and a ninth failed the scenario's
+# 30 / 40 ms). Seven SITL runs gave 150-199 mm (15-35 ms) and an eighth failed the scenario's
 # former 0.2 m criterion: the band is [0, 40] ms of delay, 20 mm either side.
 FIG_2_10_SITL_DELAY_S = 0.04
 FIG_2_10_SITL_MARGIN_M = 0.02
