@@ -298,15 +298,18 @@ def make_node_class():
                 text = str(tr)
                 self._log("warning" if tr.command or tr.to == "LINK_LOST" else "info", f"failsafe {text}")
                 self.pub_failsafe.publish(String(data=text))
-                # not during a take-off (a new target would end it), and only after setpoints
-                # went out: a stale stream that never started has nothing to hold after
-                if (tr.to == "SETPOINT_STALE" and self.holdable
-                        and self.takeoff_alt is None and self.mode == "GUIDED"):
+                # only after setpoints went out: a stream that never started has nothing to hold
+                if tr.to == "SETPOINT_STALE" and self.holdable and self._may_hold():
                     self._send_hold()
                 if tr.command:
                     cmd = commands.set_mode(tr.command)
                     self.tracker.pending.pop(cmd.command, None)   # the failsafe mode wins
                     self.tracker.start(cmd, None, time.monotonic())
+
+        def _may_hold(self) -> bool:
+            # GUIDED only (ArduPilot ignores position targets elsewhere), never during a
+            # take-off (a new target would end it)
+            return self.mode == "GUIDED" and self.takeoff_alt is None
 
         def _send_hold(self):
             if self.inputs.position_enu is None:
@@ -332,7 +335,7 @@ def make_node_class():
         def _repeat_hold(self, mono):
             if self.hold is None:
                 return
-            if self.ladder.state != "SETPOINT_STALE" or self.mode != "GUIDED" or self.takeoff_alt is not None:
+            if self.ladder.state != "SETPOINT_STALE" or not self._may_hold():
                 self.hold = None                   # stream resumed, LAND, or another mode
             elif mono - self.hold_sent_t >= HOLD_RESEND_S:
                 self._put_hold(mono)
