@@ -7,7 +7,7 @@
     system: quadrotor
     output_level: thrust_rates     # force | thrust_rates | torque
     rate_hz: 200.0
-    trigger: timer                 # timer | odometry (also on each odometry: lower latency)
+    trigger: odometry              # odometry (on each complete mocap frame) | timer (rate_hz only)
     odom_topic: odom               # -> /uav1/odom
     tracking_lost_topics: [tracking_lost]
     world_frame: world

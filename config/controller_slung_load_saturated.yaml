@@ -8,7 +8,7 @@
     system: slung_load_saturated
     output_level: force            # the load law outputs the world force on the vehicle
     rate_hz: 200.0
-    trigger: timer                 # timer | odometry (also on each odometry: lower latency)
+    trigger: odometry              # odometry (on each complete mocap frame) | timer (rate_hz only)
     odom_topic: odom               # -> /uav1/odom
     load_odom_topic: /load/odom
     load_frame: load/base_link

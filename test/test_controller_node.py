@@ -1,7 +1,8 @@
 """tps_controller over real DDS (loopback), controller node in the test's process and Context.
 
-Time is driven with use_sim_time and a /clock publisher, so the controller's t is known
-exactly: t = clock - clock at controller/start. Expected setpoints come from the core
+Time is driven with use_sim_time and a /clock publisher. The controller's t is the stamp of
+the odometry it used minus the newest odometry stamp at controller/start (the law's state
+and reference belong to one instant); the clock only ages the inputs. Expected setpoints come from the core
 controller built here from the YAML values and called with the same state (world velocity
 and rotation computed with scipy from the odometry message, not with the node's code).
 """
@@ -95,18 +96,19 @@ def fly(h, k0, k1, sent: dict, t_of=lambda k: T0 + DT * k):
 
 
 def started(h, sent):
-    """First odometry (-> HOLD), then controller/start at T0 + DT; returns t0."""
+    """First odometry (-> HOLD), then controller/start; returns t0, the newest odometry stamp
+    at the start call (the controller's t = 0)."""
     fly(h, 0, 1, sent)
     assert h.spin_until(lambda: h.last_status().startswith('HOLD output=on')), h.statuses
     res = h.call('start')
     assert res.success, res.message
     assert h.last_status().startswith('TRACKING output=on')
-    return h.now
+    return T0   # the stamp fly(h, 0, 1) sent
 
 
 def check_against_core(h, level, sent, t0, tol=1e-9):
     """Every setpoint equals the core's output for its odometry at a t the node reported,
-    and that t is t0 + a clock value the test published. Returns the number checked."""
+    and that t is the odometry's stamp - t0 (the stamp at start). Returns the number checked."""
     core = core_controller(level)
     labels, rows = h.state_rows()
     col = {name: i for i, name in enumerate(labels)}
@@ -137,7 +139,7 @@ def check_against_core(h, level, sent, t0, tol=1e-9):
         thrust = np.linalg.norm(c.force_world) if level == 'force' else c.thrust
         assert abs(r[col['thrust']] - thrust) <= tol
         assert r[col['sat_thrust']] == 0.0 and r[col['sat_tilt']] == 0.0
-        assert min(abs(best_t + t0 - c) for c in h.clock_values) < 1e-9
+        assert abs(best_t + t0 - key * 1e-9) < 1e-9
         checked += 1
     return checked
 
@@ -185,7 +187,7 @@ def test_stale_odometry_requests_hold_and_stops_setpoints(make):
     assert h.last_status().startswith('HOLD output=off: output withheld: odometry stale')
     # no setpoint was computed from odometry older than the timeout
     labels, rows = h.state_rows()
-    age = rows[:, labels.index('t')] + h.t0 - rows[:, labels.index('stamp')]
+    age = rows[:, labels.index('age')]   # node clock at the evaluation - stamp used
     assert age.max() <= 0.1 + 1e-9
     n_states, n_sp = len(h.states), len(h.setpoints)
     h.spin(0.1)
@@ -198,8 +200,9 @@ def test_stale_odometry_requests_hold_and_stops_setpoints(make):
     assert all(from_time(sp.header.stamp) > t_last for sp in h.setpoints[n_sp:])
 
 
-def test_short_burst_of_dropped_frames_keeps_flying(make):
-    h = make()
+@pytest.mark.parametrize('trigger', ['timer', 'odometry'])
+def test_short_burst_of_dropped_frames_keeps_flying(make, trigger):
+    h = make(params=[f'trigger:={trigger}'])
     sent = {}
     h.t0 = started(h, sent)
     fly(h, 2, 10, sent)
@@ -210,8 +213,13 @@ def test_short_burst_of_dropped_frames_keeps_flying(make):
     h.spin(0.05)
     assert h.requests == ['NONE'] and h.last_status().startswith('TRACKING output=on')
     stamps = [round(from_time(sp.header.stamp), 6) for sp in h.setpoints[n:]]
-    assert stamps.count(round(T0 + DT * 9, 6)) >= 5  # the gap was flown on the last odometry
-    assert check_against_core(h, 'thrust_rates', sent, h.t0) >= 15
+    if trigger == 'timer':   # the gap was flown on the last odometry, at the timer's rate
+        assert stamps.count(round(T0 + DT * 9, 6)) >= 5
+    else:                    # one evaluation per odometry: nothing new to compute in the gap
+        assert stamps.count(round(T0 + DT * 9, 6)) <= 1
+        assert [s for s in stamps if s > T0 + DT * 9] == [round(T0 + DT * k, 6) for k in range(20, 25)]
+    # timer: the gap's repeats too; odometry: each frame after the start once (k = 2..9, 20..24)
+    assert check_against_core(h, 'thrust_rates', sent, h.t0) >= (15 if trigger == 'timer' else 13)
 
 
 def test_geofence_breach_requests_abort_and_latches(make):

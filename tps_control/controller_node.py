@@ -3,8 +3,12 @@
 Parameters are specified in tps_control.node_config, odometry acceptance in
 tps_control.odom_gate, the output decision and limits in tps_control.safety, the modes in
 tps_control.supervisor and the systems in tps_control.systems; this module only declares,
-subscribes, publishes and times. One timer at rate_hz evaluates the controller from the
-latest accepted odometry; every setpoint's header.stamp is that odometry's stamp.
+subscribes, publishes and times. With ``trigger: odometry`` the controller is evaluated
+once a mocap frame is complete (every input has an accepted odometry with the vehicle's
+newest stamp), else on a timer at rate_hz; every setpoint's header.stamp is the stamp of
+the vehicle odometry used, and the control law's time is that stamp too (t = stamp - the
+stamp at controller/start): state and reference belong to the same instant, and a
+replayed flight evaluates at the same t. The node clock only ages the inputs.
 
 Exit codes: 0 after SIGINT/SIGTERM, 2 invalid or missing parameter (the message names it).
 """
@@ -133,22 +137,27 @@ def make_node_class():
             if self.level == "thrust_rates":
                 self.setpoint_pub = self.create_publisher(TwistStamped, "setpoint/thrust_rates",
                                                           setpoint_qos)
+                self.setpoint_msg = TwistStamped()
             else:
                 name = "setpoint/force" if self.level == "force" else "setpoint/thrust_torque"
                 self.setpoint_pub = self.create_publisher(WrenchStamped, name, setpoint_qos)
+                self.setpoint_msg = WrenchStamped()
+            self.setpoint_msg.header.frame_id = (cfg.checks.world_frame if self.level == "force"
+                                                 else cfg.body_frame)
             self.state_pub = self.create_publisher(Float64MultiArray, "controller/state", state_qos)
             self.status_pub = self.create_publisher(String, "controller/status", latched_qos)
             self.request_pub = self.create_publisher(String, "controller/abort", latched_qos)
             self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
             labels = COMMON_STATE_LABELS + Adapter.state_labels
-            self.state_layout = [MultiArrayDimension(label=",".join(labels), size=len(labels),
-                                                     stride=len(labels))]
+            self.state_msg = Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(
+                label=",".join(labels), size=len(labels), stride=len(labels))], data_offset=0))
             for srv, handler in (("start", self.sup.start), ("hold", self.sup.hold),
                                  ("land", self.sup.land)):
                 self.create_service(Trigger, f"controller/{srv}",
                                     lambda req, res, h=handler, s=srv: self._on_service(s, h, res))
             self.create_service(Trigger, "controller/reset_estimator", self._on_reset)
             self._last_tick = -math.inf
+            self._last_frame_ns = self._evaluated_ns = None
             self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
             self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
@@ -167,8 +176,20 @@ def make_node_class():
                 self.get_logger().warning(f"rejected odometry ({err.reason}): {err}",
                                           throttle_duration_sec=1.0)
                 return
-            if self.cfg.trigger == "odometry" and gate is self.gates["vehicle"]:
+            if self.cfg.trigger == "odometry" and self._frame_complete():
                 self._tick()
+
+        def _frame_complete(self) -> bool:
+            """Every input holds a sample of the vehicle's newest stamp (mocap frames carry
+            all bodies at one capture time; the last body to arrive completes the frame)."""
+            vehicle = self.gates["vehicle"].latest
+            if vehicle is None or vehicle.stamp_ns == self._last_frame_ns:
+                return False
+            if any(g.latest is None or g.latest.stamp_ns != vehicle.stamp_ns
+                   for g in self.gates.values()):
+                return False
+            self._last_frame_ns = vehicle.stamp_ns
+            return True
 
         def _on_lost(self, topic, msg):
             self.tracking_lost[topic] = bool(msg.data)
@@ -186,24 +207,35 @@ def make_node_class():
 
         # -- the control tick --------------------------------------------------------------
         def _on_timer(self):
-            if self.cfg.trigger == "timer" or self._now() - self._last_tick >= 0.99 / self.cfg.rate_hz:
+            # odometry trigger: only when no frame completed for 1.5 periods (a frame a little
+            # late must not be evaluated twice, once here with the old sample of a body)
+            if self.cfg.trigger == "timer" or self._now() - self._last_tick >= 1.5 / self.cfg.rate_hz:
                 self._tick()
+
+        def _control_time(self, now) -> float:
+            """The law's time base: the newest vehicle stamp (the node clock before any)."""
+            latest = self.gates["vehicle"].latest
+            return now if latest is None else latest.stamp
 
         def _tick(self):
             now = self._now()
             self._last_tick = now
+            tc = self._control_time(now)
             traj = self.sup.trajectory
-            self.sup.tick(now, self._verdict(now), self._anchor)
+            self.sup.tick(tc, self._verdict(now), self._anchor)
             if self.sup.trajectory is not traj and self.sup.trajectory is not None:
                 self.adapter.set_trajectory(self.sup.trajectory)
+            vehicle = self.gates["vehicle"].latest
             if self.sup.output:
-                self._compute_and_publish(now)
+                if self.cfg.trigger == "timer" or vehicle.stamp_ns != self._evaluated_ns:
+                    self._evaluated_ns = vehicle.stamp_ns   # odometry trigger: once per sample
+                    self._compute_and_publish(tc)
             elif self.sup.mode != "IDLE":
                 self._counts["withheld"] += 1
             self._publish_mode()
 
-        def _compute_and_publish(self, now):
-            t = self.sup.time(now)
+        def _compute_and_publish(self, tc):
+            t = self.sup.time(tc)
             samples = self._samples()
             c0 = time.perf_counter()
             try:
@@ -212,7 +244,8 @@ def make_node_class():
                 lim = safety.limit(cmd.force_world, cmd.thrust, self.cfg.limits,
                                    shape_force=self.level == "force")
                 out = self._setpoint_values(cmd, lim)
-                state = (t, samples["vehicle"].stamp, lim.thrust, lim.tilt, float(lim.thrust_saturated),
+                state = (t, samples["vehicle"].stamp, self._now() - samples["vehicle"].stamp,
+                         lim.thrust, lim.tilt, float(lim.thrust_saturated),
                          float(lim.tilt_saturated), *cmd.monitor)
                 if not all(map(math.isfinite, (*out, *state))):
                     raise ValueError(f"non-finite output {out} / state {state}")
@@ -225,9 +258,8 @@ def make_node_class():
                 return
             self._compute_s.append(time.perf_counter() - c0)
             self._publish_setpoint(out, samples["vehicle"].stamp_ns)
-            self.state_pub.publish(Float64MultiArray(
-                layout=MultiArrayLayout(dim=self.state_layout, data_offset=0),
-                data=[float(x) for x in state]))
+            self.state_msg.data = [float(x) for x in state]
+            self.state_pub.publish(self.state_msg)
             self._counts["published"] += 1
             self._counts["sat_thrust"] += lim.thrust_saturated
             self._counts["sat_tilt"] += lim.tilt_saturated
@@ -240,21 +272,18 @@ def make_node_class():
             return (lim.thrust, *cmd.torque)
 
         def _publish_setpoint(self, out, ns):
+            """Refill the one setpoint message (built in _setup_io) and publish it."""
             sec, nsec = divmod(ns, 1_000_000_000)
+            msg = self.setpoint_msg
             if self.level == "thrust_rates":
-                msg = TwistStamped()
-                msg.header.frame_id = self.cfg.body_frame
                 msg.twist.linear.z = out[0]  # re-purposed: collective thrust (N)
                 msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z = out[1:]
             else:
-                msg = WrenchStamped()
                 f, tq = msg.wrench.force, msg.wrench.torque
                 if self.level == "force":
-                    msg.header.frame_id = self.cfg.checks.world_frame
                     f.x, f.y, f.z = out[:3]
                     tq.z = out[3]  # re-purposed: yaw reference psi_star (rad)
                 else:
-                    msg.header.frame_id = self.cfg.body_frame
                     f.z = out[0]
                     tq.x, tq.y, tq.z = out[1:]
             msg.header.stamp.sec, msg.header.stamp.nanosec = int(sec), int(nsec)
@@ -275,7 +304,7 @@ def make_node_class():
         def _on_service(self, name, handler, response):
             now = self._now()
             traj = self.sup.trajectory
-            ok, message = handler(now, self._verdict(now), self._anchor)
+            ok, message = handler(self._control_time(now), self._verdict(now), self._anchor)
             if self.sup.trajectory is not traj and self.sup.trajectory is not None:
                 self.adapter.set_trajectory(self.sup.trajectory)
             self._publish_mode()

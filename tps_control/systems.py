@@ -24,7 +24,7 @@ from .supervisor import Anchor
 REGISTRY: dict[str, type] = {}
 
 # controller/state layout: these first, then the adapter's own labels
-COMMON_STATE_LABELS = ("t", "stamp", "thrust", "tilt", "sat_thrust", "sat_tilt")
+COMMON_STATE_LABELS = ("t", "stamp", "age", "thrust", "tilt", "sat_thrust", "sat_tilt")
 
 
 def register(cls):

@@ -88,3 +88,14 @@ def rot_from_euler_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
         (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
         (-sp, cp * sr, cp * cr),
     ))
+
+
+def odometry_from_telemetry(attitude, local_position):
+    """ArduPilot's ATTITUDE (Euler of R_ned_frd, FRD rates) and LOCAL_POSITION_NED ->
+    (position ENU, quaternion (x, y, z, w) of R_enu_flu, velocity in body FLU, rates FLU),
+    as nav_msgs/Odometry carries them (twist in the child frame)."""
+    R = rot_ned_frd_to_enu_flu(rot_from_euler_zyx(attitude.roll, attitude.pitch, attitude.yaw))
+    p = ned_to_enu((local_position.x, local_position.y, local_position.z))
+    v_body = R.T @ ned_to_enu((local_position.vx, local_position.vy, local_position.vz))
+    w = frd_to_flu((attitude.rollspeed, attitude.pitchspeed, attitude.yawspeed))
+    return p, rot_to_quat(R), v_body, w

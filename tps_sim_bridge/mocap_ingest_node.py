@@ -28,7 +28,7 @@ Exit codes: 0 after SIGINT/SIGTERM, 2 invalid parameter.
 from __future__ import annotations
 
 import math
-import queue
+import threading
 import re
 import sys
 from typing import Dict, List, Optional
@@ -153,7 +153,8 @@ def make_node_class():
             self._subs = []
             self.unknown_bodies: Dict[str, int] = {}
             self._lost_sent: Dict[str, bool] = {}
-            self._queue: queue.SimpleQueue = queue.SimpleQueue()
+            self._lock = threading.Lock()
+            self._odom_msgs, self._odom_cov = {}, {}
             self._threaded = None
             cfg_common = self._tracker_config_common()
             for body, ns in zip(self.p['bodies'], self.p['output_namespaces']):
@@ -167,15 +168,21 @@ def make_node_class():
                 self.child_frames[body] = f"{ns.strip('/')}/base_link"
             self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', diag_qos)
             self._start_source(PoseStamped)
-            self.create_timer(self.p['stale_timeout_s'] / 5.0, self._check_stale)
-            self.create_timer(self.p['diagnostics_period_s'], self.publish_diagnostics)
+            self.create_timer(self.p['stale_timeout_s'] / 5.0, self._locked(self._check_stale))
+            self.create_timer(self.p['diagnostics_period_s'], self._locked(self.publish_diagnostics))
             self.create_timer(self.p['tracking_lost_period_s'],
-                              lambda: self._publish_lost(force=True))
+                              self._locked(lambda: self._publish_lost(force=True)))
             self._publish_lost(force=True)
             self.get_logger().info(
                 f"source={self.source} bodies={self.p['bodies']} -> "
                 f"{[self.odom_pubs[b].topic_name for b in self.p['bodies']]}, "
                 f"published on arrival")
+
+        def _locked(self, fn):
+            def run():
+                with self._lock:
+                    fn()
+            return run
 
         # -- parameters ---------------------------------------------------------------
         def _declare(self, name, default, ptype, description, rng=None):
@@ -306,7 +313,9 @@ def make_node_class():
                 self._unknown_re = re.compile(pattern.replace('BODY', '([^/]+)') + '$')
                 self.create_timer(p['unknown_scan_period_s'], self._scan_unknown_topics)
                 return
-            self._guard = self.create_guard_condition(self._drain)
+            # the source's thread processes and publishes each frame itself (the
+            # EventsExecutor has no guard conditions; a hop through the executor would only
+            # add latency): self._lock orders it with the timers
             if self.source == 'qualisys':
                 from tps_sim_bridge.mocap.sources.qualisys import QualisysSource
                 self._threaded = QualisysSource(
@@ -322,15 +331,7 @@ def make_node_class():
             self._threaded.start()
 
         def _on_frames(self, frames, receipt):     # source thread
-            self._queue.put((frames, receipt))
-            self._guard.trigger()
-
-        def _drain(self):                          # executor thread
-            while True:
-                try:
-                    frames, receipt = self._queue.get_nowait()
-                except queue.Empty:
-                    return
+            with self._lock:
                 for name, raw in frames:
                     self._process(name, raw, receipt)
 
@@ -385,18 +386,28 @@ def make_node_class():
             return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
         def _odometry(self, body: str, e: Estimate):
-            m = Odometry()
-            m.header.stamp = self._stamp_msg(e.stamp)
-            m.header.frame_id = self.p['world_frame_id']
-            m.child_frame_id = self.child_frames[body]
+            """The body's Odometry, refilled: one message object per body, covariances
+            rewritten only when the filters' change (they settle after a few frames)."""
+            m = self._odom_msgs.get(body)
+            if m is None:
+                m = self._odom_msgs[body] = Odometry()
+                m.header.frame_id = self.p['world_frame_id']
+                m.child_frame_id = self.child_frames[body]
+                self._odom_cov[body] = None
+            ns = self._epoch_ns + round(e.stamp * 1e9)
+            st = m.header.stamp
+            st.sec, st.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
             pp, q = m.pose.pose.position, m.pose.pose.orientation
-            pp.x, pp.y, pp.z = (float(c) for c in e.position)
-            q.x, q.y, q.z, q.w = (float(c) for c in e.quat_xyzw)
+            pp.x, pp.y, pp.z = e.position.tolist()
+            q.x, q.y, q.z, q.w = e.quat_xyzw.tolist()
             tl, ta = m.twist.twist.linear, m.twist.twist.angular
-            tl.x, tl.y, tl.z = (float(c) for c in e.velocity_body)
-            ta.x, ta.y, ta.z = (float(c) for c in e.omega_body)
-            m.pose.covariance = _diag6(e.position_var, e.attitude_var)
-            m.twist.covariance = _diag6(e.velocity_var, e.omega_var)
+            tl.x, tl.y, tl.z = e.velocity_body.tolist()
+            ta.x, ta.y, ta.z = e.omega_body.tolist()
+            cov = (e.position_var, e.attitude_var, e.velocity_var, e.omega_var)
+            if cov != self._odom_cov[body]:
+                self._odom_cov[body] = cov
+                m.pose.covariance = _diag6(e.position_var, e.attitude_var)
+                m.twist.covariance = _diag6(e.velocity_var, e.omega_var)
             return m
 
         def publish_diagnostics(self):
