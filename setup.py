@@ -70,6 +70,7 @@ setup(
             'mavlink_bridge = tps_sim_bridge.mavlink_bridge_node:main',
             'sitl_json_physics = tps_sim_bridge.sitl_json:main',
             'tps_sitl = tps_sim_bridge.sitl_runner:main',
+            'tps_compose = tps_sim_bridge.compose:main',
             # --- end of console scripts ----------------------------------------------
         ],
     },

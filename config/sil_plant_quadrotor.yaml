@@ -9,7 +9,7 @@
     physics_rate_hz: 1200
     autopilot_rate_hz: 400
     real_time_factor: 1.0
-    clock_rate_hz: 500.0
+    clock_rate_hz: 100.0             # /clock reaches every node (~40 us each in rclpy's TimeSource): 10 ms steps suffice
     initial_time_s: 1.0
     seed: 0
     world_frame_id: world

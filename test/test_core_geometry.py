@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from tps_control import geometry as geo
-from tps_control import vec3
+from tps_control import rot3, vec3
 
 finite = st.floats(-10, 10, allow_nan=False)
 vectors = st.tuples(finite, finite, finite).map(np.array)
@@ -99,3 +99,22 @@ def test_non_unit_quaternion_is_an_error():
         assert "unit quaternion" in str(err)
     else:
         raise AssertionError("non-unit quaternion accepted")
+
+
+# -- tps_control.rot3 (float tuples) against the numpy functions above ------------------------
+_phi = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3)
+
+
+@settings(max_examples=200, deadline=None)
+@given(_phi, _phi, st.lists(st.floats(-10, 10), min_size=3, max_size=3))
+def test_rot3_matches_geometry(a, b, v):
+    A, B = geo.exp_so3(np.array(a)), geo.exp_so3(np.array(b))
+    np.testing.assert_allclose(rot3.exp(a), A, atol=1e-14)
+    np.testing.assert_allclose(rot3.mul(rot3.exp(a), rot3.exp(b)), A @ B, atol=1e-13)
+    np.testing.assert_allclose(rot3.mul_t(rot3.exp(a), rot3.exp(b)), A.T @ B, atol=1e-13)
+    np.testing.assert_allclose(rot3.apply(rot3.exp(a), v), A @ np.array(v), atol=1e-12)
+    np.testing.assert_allclose(rot3.apply_t(rot3.exp(a), v), A.T @ np.array(v), atol=1e-12)
+    np.testing.assert_allclose(rot3.rot_to_quat(rot3.from_array(A)), geo.rot_to_quat(A), atol=1e-14)
+    np.testing.assert_allclose(rot3.quat_to_rot(*geo.rot_to_quat(A)), A, atol=1e-14)
+    np.testing.assert_allclose(rot3.exp(rot3.log(rot3.from_array(A))), A, atol=1e-12)
+    assert np.linalg.norm(rot3.log(rot3.from_array(A))) <= math.pi + 1e-12

@@ -119,3 +119,29 @@ def test_nan_command_is_refused():
         plant.step(1e-3, 10.0, np.array((np.nan, 0, 0)))
     with pytest.raises(ValueError, match="thrust"):
         plant.step(1e-3, float("nan"), np.zeros(3))
+
+
+def test_float_rkmk4_matches_the_numpy_scheme():
+    """so3_integrator's two forms of one scheme agree on a tumbling body with thrust."""
+    from tps_control import rot3
+    from tps_control.geometry import cross, exp_so3
+    from tps_sim_bridge.plant.so3_integrator import rkmk4_step, rkmk4_step_floats
+    J = np.diag((0.03, 0.05, 0.09))
+    Jinv = np.linalg.inv(J)
+    tau = np.array((0.1, -0.2, 0.05))
+
+    def f_np(t, x, R):
+        w = x[6:9]
+        return np.concatenate((x[3:6], 2.0 * R[:, 2] - (0, 0, 9.81), Jinv @ (tau - cross(w, J @ w)))), w
+
+    def f_fl(t, x, R):
+        xd, w = f_np(t, np.array(x), np.array(R))
+        return tuple(xd.tolist()), tuple(w.tolist())
+
+    x = np.array((0.1, 0.2, 0.3, 1.0, -0.5, 0.2, 3.0, -2.0, 1.5))
+    R = exp_so3(np.array((0.4, -0.3, 1.2)))
+    for h in (1e-3, 0.02):
+        x1, R1 = rkmk4_step(f_np, 0.0, x, R, h)
+        y1, Q1 = rkmk4_step_floats(f_fl, 0.0, tuple(x.tolist()), rot3.from_array(R), h)
+        np.testing.assert_allclose(y1, x1, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(Q1, R1, atol=1e-13)

@@ -19,12 +19,14 @@ import sys
 import time
 from typing import List, Optional
 
-from .node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
+from . import cdr
+from .node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, LogThrottle, run_node  # noqa: F401
 from .node_config import (BOOL, COMMON_PARAMS, DOUBLE, DOUBLE_ARRAY, DOUBLE_OR_ARRAY, INT, STRING,
                           REQUIRED, STRING_ARRAY, TRAJECTORY_PARAMS, ConfigError, load_config)
 
 NODE_NAME = "tps_controller"
 DIAGNOSTICS_PERIOD_S = 1.0
+FALLBACK_RATE_HZ = 50.0     # the timer's rate with trigger: odometry
 
 
 def make_node_class():
@@ -38,7 +40,7 @@ def make_node_class():
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, MultiArrayLayout, String
+    from std_msgs.msg import Bool, Float64MultiArray, String
     from std_srvs.srv import Trigger
 
     from . import safety
@@ -57,9 +59,6 @@ def make_node_class():
                              depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     state_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST,
                            depth=10)
-
-    def stamp_ns(stamp) -> int:
-        return stamp.sec * 1_000_000_000 + stamp.nanosec
 
     class ControllerNode(Node):
         def __init__(self, **kwargs):
@@ -85,6 +84,7 @@ def make_node_class():
             self._counts = {"published": 0, "withheld": 0, "core_errors": 0, "sat_thrust": 0,
                             "sat_tilt": 0}
             self._last_core_error = ""
+            self._throttle = LogThrottle()
             self._publish_mode()
             self.get_logger().info(
                 f"system={cfg.system} output_level={self.level} rate_hz={cfg.rate_hz} "
@@ -126,9 +126,9 @@ def make_node_class():
             if "load" in Adapter.inputs:
                 self.gates["load"] = OdometryGate(cfg.checks, cfg.values["load_frame"],
                                                   resolve(cfg.load_odom_topic))
-            for name, gate in self.gates.items():
+            for name, gate in self.gates.items():   # raw: unpacked by tps_control.cdr
                 self.create_subscription(Odometry, gate.topic, lambda m, g=gate: self._on_odom(g, m),
-                                         sensor_qos)
+                                         sensor_qos, raw=True)
             self.tracking_lost = {}
             for topic in cfg.tracking_lost_topics:
                 full = resolve(topic)
@@ -137,47 +137,47 @@ def make_node_class():
             if self.level == "thrust_rates":
                 self.setpoint_pub = self.create_publisher(TwistStamped, "setpoint/thrust_rates",
                                                           setpoint_qos)
-                self.setpoint_msg = TwistStamped()
             else:
                 name = "setpoint/force" if self.level == "force" else "setpoint/thrust_torque"
                 self.setpoint_pub = self.create_publisher(WrenchStamped, name, setpoint_qos)
-                self.setpoint_msg = WrenchStamped()
-            self.setpoint_msg.header.frame_id = (cfg.checks.world_frame if self.level == "force"
-                                                 else cfg.body_frame)
+            # setpoints and state rows go out serialized (tps_control.cdr): same bytes, no
+            # Python message object per evaluation
+            self.setpoint_enc = cdr.Vector6StampedEncoder(
+                cfg.checks.world_frame if self.level == "force" else cfg.body_frame)
             self.state_pub = self.create_publisher(Float64MultiArray, "controller/state", state_qos)
             self.status_pub = self.create_publisher(String, "controller/status", latched_qos)
             self.request_pub = self.create_publisher(String, "controller/abort", latched_qos)
             self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
             labels = COMMON_STATE_LABELS + Adapter.state_labels
-            self.state_msg = Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(
-                label=",".join(labels), size=len(labels), stride=len(labels))], data_offset=0))
+            self.state_enc = cdr.Float64MultiArrayEncoder(",".join(labels), len(labels))
             for srv, handler in (("start", self.sup.start), ("hold", self.sup.hold),
                                  ("land", self.sup.land)):
                 self.create_service(Trigger, f"controller/{srv}",
                                     lambda req, res, h=handler, s=srv: self._on_service(s, h, res))
             self.create_service(Trigger, "controller/reset_estimator", self._on_reset)
-            self._last_tick = -math.inf
             self._last_frame_ns = self._evaluated_ns = None
-            self.create_timer(1.0 / cfg.rate_hz, self._on_timer)
+            # odometry trigger: the timer only keeps the stale check going; at 50 Hz it decides
+            # within 20 ms and costs a quarter of a 200 Hz timer
+            timer_hz = cfg.rate_hz if cfg.trigger == "timer" else min(cfg.rate_hz, FALLBACK_RATE_HZ)
+            self.create_timer(1.0 / timer_hz, self._on_timer)
             self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
         def _now(self) -> float:
             return self.get_clock().now().nanoseconds * 1e-9
 
         # -- inputs ------------------------------------------------------------------------
-        def _on_odom(self, gate, msg):
-            pose, tw = msg.pose.pose, msg.twist.twist
-            p, q, lv, av = pose.position, pose.orientation, tw.linear, tw.angular
+        def _on_odom(self, gate, raw):
+            m = cdr.decode_odometry(raw)
+            now = self._now()      # once per callback: rclpy's Clock.now costs a few us
             try:
-                gate.offer(self._now(), stamp_ns(msg.header.stamp), msg.header.frame_id,
-                           msg.child_frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w),
-                           (lv.x, lv.y, lv.z), (av.x, av.y, av.z))
+                gate.offer(now, m.stamp.ns, m.frame_id, m.child_frame_id, m.position,
+                           m.orientation, m.linear, m.angular)
             except Rejected as err:
-                self.get_logger().warning(f"rejected odometry ({err.reason}): {err}",
-                                          throttle_duration_sec=1.0)
+                if self._throttle(("rejected", gate.topic)):
+                    self.get_logger().warning(f"rejected odometry ({err.reason}): {err}")
                 return
             if self.cfg.trigger == "odometry" and self._frame_complete():
-                self._tick()
+                self._tick(now)
 
         def _frame_complete(self) -> bool:
             """Every input holds a sample of the vehicle's newest stamp (mocap frames carry
@@ -207,34 +207,38 @@ def make_node_class():
 
         # -- the control tick --------------------------------------------------------------
         def _on_timer(self):
-            # odometry trigger: only when no frame completed for 1.5 periods (a frame a little
-            # late must not be evaluated twice, once here with the old sample of a body)
-            if self.cfg.trigger == "timer" or self._now() - self._last_tick >= 1.5 / self.cfg.rate_hz:
-                self._tick()
+            # odometry trigger: the timer only moves the supervisor (stale inputs -> hold
+            # request); evaluations come from complete frames alone, so which samples a setpoint
+            # is computed from never depends on when a timer fired (lock-step SITL relies on it)
+            self._tick(self._now(), evaluate=self.cfg.trigger == "timer")
 
         def _control_time(self, now) -> float:
             """The law's time base: the newest vehicle stamp (the node clock before any)."""
             latest = self.gates["vehicle"].latest
             return now if latest is None else latest.stamp
 
-        def _tick(self):
-            now = self._now()
-            self._last_tick = now
+        def _tick(self, now, evaluate=True):
             tc = self._control_time(now)
+            vehicle = self.gates["vehicle"].latest
+            verdict = self._verdict(now)
+            fresh = self.cfg.trigger == "timer" or vehicle is None or vehicle.stamp_ns != self._evaluated_ns
+            w = self.sup.withheld
+            if w is not None and w.key == "core" and verdict.action == safety.OK and not (fresh and evaluate):
+                self._publish_mode()   # the core refused: that stands until it evaluates a new sample
+                return
             traj = self.sup.trajectory
-            self.sup.tick(tc, self._verdict(now), self._anchor)
+            self.sup.tick(tc, verdict, self._anchor)
             if self.sup.trajectory is not traj and self.sup.trajectory is not None:
                 self.adapter.set_trajectory(self.sup.trajectory)
-            vehicle = self.gates["vehicle"].latest
             if self.sup.output:
-                if self.cfg.trigger == "timer" or vehicle.stamp_ns != self._evaluated_ns:
+                if fresh and evaluate:
                     self._evaluated_ns = vehicle.stamp_ns   # odometry trigger: once per sample
-                    self._compute_and_publish(tc)
-            elif self.sup.mode != "IDLE":
+                    self._compute_and_publish(tc, now)
+            elif self.sup.mode != "IDLE" and evaluate:
                 self._counts["withheld"] += 1
             self._publish_mode()
 
-        def _compute_and_publish(self, tc):
+        def _compute_and_publish(self, tc, now):
             t = self.sup.time(tc)
             samples = self._samples()
             c0 = time.perf_counter()
@@ -244,7 +248,7 @@ def make_node_class():
                 lim = safety.limit(cmd.force_world, cmd.thrust, self.cfg.limits,
                                    shape_force=self.level == "force")
                 out = self._setpoint_values(cmd, lim)
-                state = (t, samples["vehicle"].stamp, self._now() - samples["vehicle"].stamp,
+                state = (t, samples["vehicle"].stamp, now - samples["vehicle"].stamp,
                          lim.thrust, lim.tilt, float(lim.thrust_saturated),
                          float(lim.tilt_saturated), *cmd.monitor)
                 if not all(map(math.isfinite, (*out, *state))):
@@ -252,14 +256,13 @@ def make_node_class():
             except ValueError as err:  # ControllerInputError, ControllerDomainError, ...
                 self._counts["core_errors"] += 1
                 self._last_core_error = str(err)
-                self.get_logger().error(f"controller error, output withheld: {err}",
-                                        throttle_duration_sec=1.0)
+                if self._throttle("core"):
+                    self.get_logger().error(f"controller error, output withheld: {err}")
                 self.sup.fault(str(err))
                 return
             self._compute_s.append(time.perf_counter() - c0)
             self._publish_setpoint(out, samples["vehicle"].stamp_ns)
-            self.state_msg.data = [float(x) for x in state]
-            self.state_pub.publish(self.state_msg)
+            self.state_pub.publish(self.state_enc.encode(state))
             self._counts["published"] += 1
             self._counts["sat_thrust"] += lim.thrust_saturated
             self._counts["sat_tilt"] += lim.tilt_saturated
@@ -272,22 +275,14 @@ def make_node_class():
             return (lim.thrust, *cmd.torque)
 
         def _publish_setpoint(self, out, ns):
-            """Refill the one setpoint message (built in _setup_io) and publish it."""
             sec, nsec = divmod(ns, 1_000_000_000)
-            msg = self.setpoint_msg
-            if self.level == "thrust_rates":
-                msg.twist.linear.z = out[0]  # re-purposed: collective thrust (N)
-                msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z = out[1:]
+            if self.level == "thrust_rates":    # re-purposed linear.z: collective thrust (N)
+                first, second = (0.0, 0.0, out[0]), out[1:]
+            elif self.level == "force":         # re-purposed torque.z: yaw reference psi_star (rad)
+                first, second = out[:3], (0.0, 0.0, out[3])
             else:
-                f, tq = msg.wrench.force, msg.wrench.torque
-                if self.level == "force":
-                    f.x, f.y, f.z = out[:3]
-                    tq.z = out[3]  # re-purposed: yaw reference psi_star (rad)
-                else:
-                    f.z = out[0]
-                    tq.x, tq.y, tq.z = out[1:]
-            msg.header.stamp.sec, msg.header.stamp.nanosec = int(sec), int(nsec)
-            self.setpoint_pub.publish(msg)
+                first, second = (0.0, 0.0, out[0]), out[1:]
+            self.setpoint_pub.publish(self.setpoint_enc.encode(sec, nsec, first, second))
 
         # -- status, request, diagnostics -----------------------------------------------------
         def _publish_mode(self):

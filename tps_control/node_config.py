@@ -89,9 +89,9 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
     _p("rate_hz", DOUBLE, "control loop rate (Hz), timer-driven on the node clock", lo=0.0, hi=1000.0,
        lo_open=True),
     _p("trigger", STRING, "'odometry': evaluate once a frame is complete (every input has an "
-       "accepted odometry with the vehicle's newest stamp: lowest latency); the rate_hz timer "
-       "then only runs when no evaluation came within 1/rate_hz (a frame missing a body, the "
-       "stale check and the hold request); 'timer': on the rate_hz timer only", "odometry"),
+       "accepted odometry with the vehicle's newest stamp: lowest latency; a frame missing a body "
+       "is skipped); a timer at min(rate_hz, 50 Hz) keeps the stale check and the hold "
+       "request going; 'timer': evaluate on a rate_hz timer only", "odometry"),
     _p("odom_topic", STRING, "vehicle odometry (nav_msgs/Odometry, pose world ENU, twist in the "
        "body frame)", "odom"),
     _p("load_odom_topic", STRING, "load odometry, used by load systems only", "/load/odom"),

@@ -16,9 +16,11 @@ SingleThreadedExecutor instead (to compare the two in one run, or to rule the ex
 """
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sys
+import time
 from typing import Callable, Optional
 
 EXIT_OK = 0
@@ -67,6 +69,23 @@ def spin_until_signalled(node, executor, signals: StopSignals) -> int:
     while signals.count == 0:
         executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     return EXIT_OK
+
+
+class LogThrottle:
+    """At most one line per ``period_s`` (wall clock) per key. rclpy's own
+    ``throttle_duration_sec`` inspects the caller's stack on every call (~0.5 ms here) even
+    when it then drops the line: at 200 Hz of bad input that alone is a core's tenth."""
+
+    def __init__(self, period_s: float = 1.0):
+        self.period_s = period_s
+        self._last: dict = {}
+
+    def __call__(self, key="") -> bool:
+        now = time.monotonic()
+        if now - self._last.get(key, -math.inf) < self.period_s:
+            return False
+        self._last[key] = now
+        return True
 
 
 class _Pending:

@@ -56,12 +56,7 @@ class OdometrySample:
     v: np.ndarray
     R: np.ndarray
     omega: np.ndarray
-
-
-def rotation_angle(R: np.ndarray) -> float:
-    """Angle (rad, in [0, pi]) of the rotation R."""
-    c = 0.5 * (float(R[0, 0] + R[1, 1] + R[2, 2]) - 1.0)
-    return math.acos(max(-1.0, min(1.0, c)))
+    q: tuple = (0.0, 0.0, 0.0, 1.0)   # the unit quaternion (x, y, z, w) of R
 
 
 class OdometryGate:
@@ -103,8 +98,7 @@ class OdometryGate:
         nums = [float(x) for x in (*position, *quaternion, *linear_body, *angular_body)]
         if not all(map(math.isfinite, nums)):
             raise Rejected("nan", f"{where}: NaN or inf in the pose or twist: {nums}")
-        q = np.array(nums[3:7])
-        qn = math.sqrt(float(q @ q))
+        qn = math.sqrt(sum(x * x for x in nums[3:7]))
         if abs(qn - 1.0) > c.quat_tolerance:
             raise Rejected("quaternion", f"{where}: quaternion norm {qn:.6g} is not 1 "
                            f"(tolerance {c.quat_tolerance:g})")
@@ -121,17 +115,21 @@ class OdometryGate:
         if last is not None and stamp_ns <= last.stamp_ns:
             raise Rejected("order", f"{where}: stamp {stamp:.6f} s is not newer than the last "
                            f"accepted {last.stamp:.6f} s")
-        R = quat_to_rot(q / qn)
-        p = np.array(nums[0:3])
+        q = tuple(x / qn for x in nums[3:7])
+        R = quat_to_rot(q)
+        px, py, pz = nums[0:3]
         if last is not None and now - last.stamp <= c.timeout:
             dt = stamp - last.stamp
-            dp = float(np.linalg.norm(p - last.p))
+            lp = last.p
+            dp = math.sqrt((px - lp[0]) ** 2 + (py - lp[1]) ** 2 + (pz - lp[2]) ** 2)
             if dp > c.jump_speed * dt + c.jump_margin:
                 raise Rejected("jump", f"{where}: position jumped {dp:.3f} m in {dt:.3f} s "
                                f"(limit {c.jump_speed:g} m/s + {c.jump_margin:g} m)")
-            da = rotation_angle(last.R.T @ R)
+            # angle between two unit quaternions' rotations: 2 acos |<q0, q>|
+            da = 2.0 * math.acos(min(1.0, abs(sum(a * b for a, b in zip(last.q, q)))))
             if da > c.jump_rate * dt + c.jump_margin_rad:
                 raise Rejected("jump", f"{where}: attitude jumped {da:.3f} rad in {dt:.3f} s "
                                f"(limit {c.jump_rate:g} rad/s + {c.jump_margin_rad:g} rad)")
         v_world = R @ np.array(nums[7:10])
-        return OdometrySample(stamp, int(stamp_ns), p, v_world, R, np.array(nums[10:13]))
+        return OdometrySample(stamp, int(stamp_ns), np.array(nums[0:3]), v_world, R,
+                              np.array(nums[10:13]), q)

@@ -61,6 +61,8 @@ def make_recorder(args):
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
+    from tps_control.node_runtime import LogThrottle
+
     from .bags.io import BagError, BagWriter
     from .bags.ros_shell import message_class, offered_qos, subscription_qos
 
@@ -75,6 +77,7 @@ def make_recorder(args):
             self.types = {}
             self.received, self.written, self.failed, self.dds_lost = (Counter() for _ in range(4))
             self.errors = []
+            self._throttle = LogThrottle()
             self.create_timer(DISCOVERY_PERIOD_S, self._discover,
                               clock=rclpy.clock.Clock())  # discovery on wall time, also with sim time
             print(f"bag_record: writing {args.output} ({args.storage}); waiting for "
@@ -135,7 +138,8 @@ def make_recorder(args):
                 self.writer.write(topic, self.get_clock().now().nanoseconds, data)
             except Exception as err:  # a full disk, a closed storage: count it, say it
                 self.failed[topic] += 1
-                self.get_logger().error(f"{topic}: write failed: {err}", throttle_duration_sec=1.0)
+                if self._throttle(topic):
+                    self.get_logger().error(f"{topic}: write failed: {err}")
                 return
             self.written[topic] += 1
 

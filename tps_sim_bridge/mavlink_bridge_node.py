@@ -22,8 +22,9 @@ import sys
 import time
 from typing import List, Optional
 
-from tps_control.node_runtime import (EXIT_BAD_PARAMETER, EXIT_OK, create_deferred_service,  # noqa: F401
-                                      run_node)
+from tps_control import cdr
+from tps_control.node_runtime import (EXIT_BAD_PARAMETER, EXIT_OK, LogThrottle,  # noqa: F401
+                                      create_deferred_service, run_node)
 
 from .bridge import commands, extnav, setpoints
 from .bridge.config import BOOL, DOUBLE, DOUBLE_ARRAY, INT, REQUIRED, SPECS, STRING, ConfigError, load
@@ -35,9 +36,9 @@ EXIT_LINK = 3
 MODE_SERVICES = ("GUIDED", "LAND", "BRAKE", "STABILIZE", "LOITER", "ALT_HOLD", "RTL")
 
 
-def stamp_ms(stamp) -> int:
+def stamp_ms(stamp_ns: int) -> int:
     """A header stamp in whole ms, mod 2^32 (the time_boot_ms the bridge sends)."""
-    return ((stamp.sec * 1_000_000_000 + stamp.nanosec + 500_000) // 1_000_000) & 0xFFFFFFFF
+    return ((stamp_ns + 500_000) // 1_000_000) & 0xFFFFFFFF
 
 
 def make_node_class():
@@ -86,6 +87,7 @@ def make_node_class():
             self.forwarder = extnav.Forwarder(cfg["extnav.rate_hz"])
             self.last_setpoint_error = ""
             self._attitude = None
+            self._throttle = LogThrottle()
             self._setup_io()
 
         def _declare(self, s):
@@ -115,11 +117,13 @@ def make_node_class():
         # -- set-up -------------------------------------------------------------------------
         def _setup_io(self):
             cfg = self.cfg
+            # the streams at the mocap rate are raw, unpacked by tps_control.cdr
             if cfg.path == "rates":
-                self.create_subscription(TwistStamped, "setpoint/thrust_rates", self._on_rates, sensor_qos)
+                self.create_subscription(TwistStamped, "setpoint/thrust_rates", self._on_rates, sensor_qos,
+                                         raw=True)
             else:
-                self.create_subscription(WrenchStamped, "setpoint/force", self._on_force, sensor_qos)
-            self.create_subscription(Odometry, "odom", self._on_odom, sensor_qos)
+                self.create_subscription(WrenchStamped, "setpoint/force", self._on_force, sensor_qos, raw=True)
+            self.create_subscription(Odometry, "odom", self._on_odom, sensor_qos, raw=True)
             self.create_subscription(Bool, "tracking_lost", self._on_tracking_lost, latched)
             self.create_subscription(String, "controller/abort", self._on_abort, latched)
             self.pubs = {"armed": self.create_publisher(Bool, "mavlink/armed", latched),
@@ -204,36 +208,35 @@ def make_node_class():
                 self.get_logger().error(f"setpoint dropped: {err}")
             self.last_setpoint_error = str(err)
 
-        def _on_rates(self, msg):
-            h = msg.header
-            ok = self.session.accept_setpoint(h.stamp.sec + 1e-9 * h.stamp.nanosec)
+        def _on_rates(self, raw):
+            m = cdr.decode_vector6_stamped(raw)     # TwistStamped: linear, angular
+            ns = m.stamp.ns
+            ok = self.session.accept_setpoint(ns * 1e-9)
             self._after()
             if not ok:
                 return
-            w = msg.twist.angular
-            try:
-                t = setpoints.rates_target(msg.twist.linear.z, (w.x, w.y, w.z), self.cfg.model,
-                                           self.session.voltage)
+            try:                                    # linear.z re-purposed: thrust (N)
+                t = setpoints.rates_target(m.first[2], m.second, self.cfg.model, self.session.voltage)
             except ValueError as err:
                 return self._encode_failed(err)
-            self._send_attitude(t, h.stamp)
+            self._send_attitude(t, ns)
 
-        def _on_force(self, msg):
-            h = msg.header
-            ok = self.session.accept_setpoint(h.stamp.sec + 1e-9 * h.stamp.nanosec)
+        def _on_force(self, raw):
+            m = cdr.decode_vector6_stamped(raw)     # WrenchStamped: force, torque
+            ns = m.stamp.ns
+            ok = self.session.accept_setpoint(ns * 1e-9)
             self._after()
             if not ok:
                 return
-            f = msg.wrench.force
-            force, yaw = (f.x, f.y, f.z), msg.wrench.torque.z   # torque.z re-purposed: psi_star
+            force, yaw = m.first, m.second[2]       # torque.z re-purposed: psi_star
             c, s, v = self.cfg, self.session, self.session.voltage
             try:
                 if c.path == "attitude":
-                    self._send_attitude(setpoints.force_attitude_target(force, yaw, c.model, v), h.stamp)
+                    self._send_attitude(setpoints.force_attitude_target(force, yaw, c.model, v), ns)
                 elif c.path == "accel":
                     a = setpoints.accel_target(force, c["vehicle_mass_kg"])
                     self.link.mav.set_position_target_local_ned_send(
-                        stamp_ms(h.stamp), c["target_system"], c["target_component"],
+                        stamp_ms(ns), c["target_system"], c["target_component"],
                         a.coordinate_frame, a.type_mask, 0, 0, 0, 0, 0, 0, *a.accel_ned, 0, 0)
                     s.setpoint_sent()
                 else:
@@ -245,42 +248,40 @@ def make_node_class():
             except ValueError as err:
                 self._encode_failed(err)
 
-        def _send_attitude(self, t, stamp):
+        def _send_attitude(self, t, stamp_ns):
             setpoints.check_attitude_mask(t.type_mask)
             self.link.mav.set_attitude_target_send(
-                stamp_ms(stamp), self.cfg["target_system"], self.cfg["target_component"], t.type_mask,
+                stamp_ms(stamp_ns), self.cfg["target_system"], self.cfg["target_component"], t.type_mask,
                 list(t.q_wxyz), *t.body_rates_frd, t.thrust)
             self.session.setpoint_sent(t.saturated)
 
         # -- mocap ----------------------------------------------------------------------------
-        def _on_odom(self, msg):
-            p, q = msg.pose.pose.position, msg.pose.pose.orientation
-            st = msg.header.stamp
-            ns = st.sec * 1_000_000_000 + st.nanosec
-            qn = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w
-            if not (abs(qn - 1.0) < 0.1 and math.isfinite(p.x + p.y + p.z)):
+        def _on_odom(self, raw):
+            m = cdr.decode_odometry(raw)
+            p, (qx, qy, qz, qw), ns = m.position, m.orientation, m.stamp.ns
+            qn = qx * qx + qy * qy + qz * qz + qw * qw
+            if not (abs(qn - 1.0) < 0.1 and math.isfinite(sum(p))):
                 self.session.counts["odom_invalid"] += 1
                 return
-            yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-            self.session.on_odometry(ns * 1e-9, (p.x, p.y, p.z), yaw)
+            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            self.session.on_odometry(ns * 1e-9, p, yaw)
             if not self.cfg["extnav.enabled"] or not self.forwarder.due(ns):
                 return
-            v, w = msg.twist.twist.linear, msg.twist.twist.angular
             kind, mav, reset = self.cfg["extnav.message"], self.link.mav, self.forwarder.reset_counter
             try:
                 if kind in ("vision", "both"):
-                    e = extnav.vision_position(ns, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w),
-                                               msg.pose.covariance, reset)
+                    e = extnav.vision_position(ns, p, m.orientation, m.pose_covariance, reset)
                     mav.vision_position_estimate_send(e.usec, *e.xyz_ned, *e.rpy, e.covariance, e.reset_counter)
                 if kind in ("odometry", "both"):
-                    o = extnav.odometry(ns, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (v.x, v.y, v.z),
-                                        (w.x, w.y, w.z), msg.pose.covariance, msg.twist.covariance, reset)
+                    o = extnav.odometry(ns, p, m.orientation, m.linear, m.angular, m.pose_covariance,
+                                        m.twist_covariance, reset)
                     mav.odometry_send(o.time_usec, o.frame_id, o.child_frame_id, *o.xyz_ned,
                                       list(o.q_wxyz), *o.vel_frd, *o.rates_frd, o.pose_covariance,
                                       o.velocity_covariance, o.reset_counter, o.estimator_type, o.quality)
             except ValueError as err:
                 self.session.counts["odom_invalid"] += 1
-                self.get_logger().warning(f"odometry not forwarded: {err}", throttle_duration_sec=1.0)
+                if self._throttle("odom"):
+                    self.get_logger().warning(f"odometry not forwarded: {err}")
                 return
             self.session.on_extnav_sent()
 

@@ -35,6 +35,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from tps_control import cdr
 from tps_control.node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
 from tps_sim_bridge.mocap.checks import JumpLimits, Reject, StampLimits
 from tps_sim_bridge.mocap.frames import UP_AXES, BodyOffset, WorldTransform
@@ -113,15 +114,10 @@ def _ros():
         ParameterType
 
 
-def _time_to_ns(t) -> int:
-    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
-
-
 def make_node_class():
     """Build the node class (deferred: importing this module needs no rclpy)."""
     (rclpy, Node, Parameter, FloatingPointRange, IntegerRange, ParameterDescriptor,
      ParameterType) = _ros()
-    from builtin_interfaces.msg import Time
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import Odometry
@@ -154,7 +150,7 @@ def make_node_class():
             self.unknown_bodies: Dict[str, int] = {}
             self._lost_sent: Dict[str, bool] = {}
             self._lock = threading.Lock()
-            self._odom_msgs, self._odom_cov = {}, {}
+            self._odom_enc, self._odom_cov = {}, {}
             self._threaded = None
             cfg_common = self._tracker_config_common()
             for body, ns in zip(self.p['bodies'], self.p['output_namespaces']):
@@ -305,9 +301,11 @@ def make_node_class():
                 fmt = p['input_topic_format']
                 for body in self.trackers:
                     topic = self._topic(fmt.replace('{body}', body), 'input_topic_format')
+                    # raw: the pose is unpacked by tps_control.cdr (rclpy's message
+                    # conversion was most of this node's cost at 200 Hz)
                     self._subs.append(self.create_subscription(
                         PoseStamped, topic, lambda m, b=body: self._on_pose(b, m),
-                        qos_profile_sensor_data))
+                        qos_profile_sensor_data, raw=True))
                 pattern = re.escape(self._topic(fmt.replace('{body}', 'BODY'),
                                                 'input_topic_format'))
                 self._unknown_re = re.compile(pattern.replace('BODY', '([^/]+)') + '$')
@@ -335,13 +333,11 @@ def make_node_class():
                 for name, raw in frames:
                     self._process(name, raw, receipt)
 
-        def _on_pose(self, body: str, msg):
-            stamp = (_time_to_ns(msg.header.stamp) - self._epoch_ns) * 1e-9 \
-                - self.p['latency_s']
-            p, o = msg.pose.position, msg.pose.orientation
-            self._process(body, RawPose(stamp=stamp, position=np.array((p.x, p.y, p.z)),
-                                        quat_xyzw=np.array((o.x, o.y, o.z, o.w))),
-                          self.now_s())
+        def _on_pose(self, body: str, raw: bytes):
+            m = cdr.decode_pose_stamped(raw)
+            stamp = (m.stamp.ns - self._epoch_ns) * 1e-9 - self.p['latency_s']
+            self._process(body, RawPose(stamp=stamp, position=np.array(m.position),
+                                        quat_xyzw=np.array(m.orientation)), self.now_s())
 
         def _scan_unknown_topics(self):
             for topic, types in self.get_topic_names_and_types():
@@ -360,7 +356,7 @@ def make_node_class():
             was_lost = tracker.tracking_lost
             est, _ = tracker.process(raw, now)
             if est is not None:
-                self.odom_pubs[name].publish(self._odometry(name, est))
+                self.odom_pubs[name].publish(self._odometry(name, est))   # serialized bytes
             if tracker.tracking_lost != was_lost:
                 self._on_tracking_change()
 
@@ -381,34 +377,22 @@ def make_node_class():
                     self._lost_sent[body] = lost
 
         # -- messages -----------------------------------------------------------------
-        def _stamp_msg(self, t: float):
-            ns = self._epoch_ns + round(t * 1e9)
-            return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-        def _odometry(self, body: str, e: Estimate):
-            """The body's Odometry, refilled: one message object per body, covariances
-            rewritten only when the filters' change (they settle after a few frames)."""
-            m = self._odom_msgs.get(body)
-            if m is None:
-                m = self._odom_msgs[body] = Odometry()
-                m.header.frame_id = self.p['world_frame_id']
-                m.child_frame_id = self.child_frames[body]
-                self._odom_cov[body] = None
+        def _odometry(self, body: str, e: Estimate) -> bytes:
+            """The body's Odometry, serialized (tps_control.cdr: one encoder per body; the
+            covariance lists are rebuilt only when the filters' change, they settle fast)."""
+            enc = self._odom_enc.get(body)
+            if enc is None:
+                enc = self._odom_enc[body] = cdr.OdometryEncoder(self.p['world_frame_id'],
+                                                                 self.child_frames[body])
+                self._odom_cov[body] = (None, None, None)
+            var = (e.position_var, e.attitude_var, e.velocity_var, e.omega_var)
+            if var != self._odom_cov[body][0]:
+                self._odom_cov[body] = (var, _diag6(var[0], var[1]), _diag6(var[2], var[3]))
+            _, pose_cov, twist_cov = self._odom_cov[body]
             ns = self._epoch_ns + round(e.stamp * 1e9)
-            st = m.header.stamp
-            st.sec, st.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
-            pp, q = m.pose.pose.position, m.pose.pose.orientation
-            pp.x, pp.y, pp.z = e.position.tolist()
-            q.x, q.y, q.z, q.w = e.quat_xyzw.tolist()
-            tl, ta = m.twist.twist.linear, m.twist.twist.angular
-            tl.x, tl.y, tl.z = e.velocity_body.tolist()
-            ta.x, ta.y, ta.z = e.omega_body.tolist()
-            cov = (e.position_var, e.attitude_var, e.velocity_var, e.omega_var)
-            if cov != self._odom_cov[body]:
-                self._odom_cov[body] = cov
-                m.pose.covariance = _diag6(e.position_var, e.attitude_var)
-                m.twist.covariance = _diag6(e.velocity_var, e.omega_var)
-            return m
+            return enc.encode(ns // 1_000_000_000, ns % 1_000_000_000, e.position.tolist(),
+                              e.quat_xyzw.tolist(), pose_cov, e.velocity_body.tolist(),
+                              e.omega_body.tolist(), twist_cov)
 
         def publish_diagnostics(self):
             now = self.now_s()

@@ -5,11 +5,22 @@ physics_rate/autopilot_rate steps -- fixed sim-time instants, so the loop is det
 given the MAVLink input it is fed -- it reads the MAVLink link, runs the Copter state
 machine and the inner loops, and sends acks and telemetry. Mocap frames are captured at
 their rate from the backend's body poses. The node (``sil_plant_node``) only publishes
-what this returns and paces it against the wall clock. World ENU, body FLU, SI.
+what this returns and paces it against the wall clock -- or, with a ``lockstep``
+(tps_sim_bridge.lockstep), waits while :meth:`SilPlant.lock_limit` says the chain has not
+answered: setpoints are then held until their frame's capture time + the stated delay.
+``chain_latency_s`` holds, per setpoint whose time_boot_ms names a vehicle sample, the wall
+time from handing that sample out (the node publishes it at once) to the setpoint's
+arrival: the mocap -> MAVLink latency of the whole node chain, measured where it ends.
+World ENU, body FLU, SI.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import heapq
+import math
+import time
+from collections import deque
 
 import numpy as np
 
@@ -17,7 +28,11 @@ from tps_sim_bridge.autopilot.copter import (MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SE
                                              MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, Copter, VehicleTruth)
 from tps_sim_bridge.autopilot.inner_loops import AttitudeRateController, ThrustMap, angle_boost
 from tps_sim_bridge.autopilot.telemetry import MSG_IDS, Telemetry
+from tps_sim_bridge.lockstep import LockStep
 from tps_sim_bridge.simulated_mocap import SimulatedMocap
+
+# setpoints whose time_boot_ms the bridge fills with the capture stamp they were computed from
+TAGGED_SETPOINTS = ("SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED")
 
 
 @dataclass(frozen=True)
@@ -45,7 +60,8 @@ class SilPlant:
     def __init__(self, backend, copter: Copter, inner: AttitudeRateController, thrust_map: ThrustMap,
                  mocap: SimulatedMocap, telemetry: Telemetry | None = None, link=None,
                  physics_rate_hz: int = 1200, autopilot_rate_hz: int = 400, weight_n: float = 14.15,
-                 battery: BatteryModel | None = None):
+                 battery: BatteryModel | None = None, lockstep: LockStep | None = None,
+                 wall_clock=time.monotonic):
         if physics_rate_hz % autopilot_rate_hz:
             raise ValueError(f"autopilot_rate_hz {autopilot_rate_hz} must divide physics_rate_hz {physics_rate_hz}")
         self.backend, self.copter, self.inner, self.thrust_map = backend, copter, inner, thrust_map
@@ -61,6 +77,13 @@ class SilPlant:
         self.thrust = 0.0
         self.torque = np.zeros(3)
         self.demand = None
+        self.lockstep = lockstep
+        self._held: list = []      # (apply at, seq, setpoint) under lock-step
+        self._partial: dict = {}   # capture stamp -> bodies delivered so far (lock-step)
+        self.wall_clock = wall_clock
+        self._out_wall: dict = {}  # ms tag of a vehicle sample -> wall time it was handed out
+        self.chain_latency_s: deque = deque(maxlen=100_000)   # sample out -> its setpoint in
+        self._seq = 0
 
     @property
     def t(self) -> float:
@@ -82,16 +105,45 @@ class SilPlant:
         remaining = max(0.0, 100.0 * (1.0 - self.consumed_mah / b.capacity_mah))
         return b.voltage_v, current, self.consumed_mah, remaining
 
+    def receive(self, t: float) -> None:
+        """Read the link at sim time t: setpoints the lock-step holds go to their queue,
+        the rest to the autopilot now."""
+        if self.link is None:
+            return
+        cop, ls = self.copter, self.lockstep
+        for msg in self.link.poll():
+            kind = msg.get_type()
+            if kind == "REQUEST_DATA_STREAM":
+                if msg.target_system in (0, cop.cfg.sysid):
+                    self.telemetry.request_data_stream(msg.req_stream_id, msg.req_message_rate,
+                                                       bool(msg.start_stop))
+                continue
+            if kind in TAGGED_SETPOINTS:
+                out = self._out_wall.pop(msg.time_boot_ms, None)
+                if out is not None:
+                    self.chain_latency_s.append(self.wall_clock() - out)
+            if ls is not None:
+                if kind in TAGGED_SETPOINTS:
+                    due = ls.setpoint(msg.time_boot_ms, t)
+                    if due is not None and due > t + 1e-9:
+                        heapq.heappush(self._held, (due, self._seq, msg))
+                        self._seq += 1
+                        continue
+                elif kind == "VISION_POSITION_ESTIMATE":
+                    ls.navigation(msg.usec)
+                elif kind == "ODOMETRY":
+                    ls.navigation(msg.time_usec)
+            cop.handle(msg, t)
+
+    def lock_limit(self) -> float:
+        """The sim time the plant may step to before the chain answers (inf: free)."""
+        return math.inf if self.lockstep is None else self.lockstep.limit()
+
     def _autopilot_tick(self, t: float) -> None:
         cop = self.copter
-        if self.link is not None:
-            for msg in self.link.poll():
-                if msg.get_type() == "REQUEST_DATA_STREAM":
-                    if msg.target_system in (0, cop.cfg.sysid):
-                        self.telemetry.request_data_stream(msg.req_stream_id, msg.req_message_rate,
-                                                           bool(msg.start_stop))
-                    continue
-                cop.handle(msg, t)
+        self.receive(t)
+        while self._held and self._held[0][0] <= t + 1e-9:
+            cop.handle(heapq.heappop(self._held)[2], t)
         d = self.demand = cop.update(t, self.dt_ap, self.truth())
         est = cop.estimate
         if d.kind in ("off", "idle"):
@@ -144,7 +196,32 @@ class SilPlant:
             self.mocap.capture(t, poses)
             veh = self.backend.vehicle()
             for body, (p, R) in poses.items():
-                is_vehicle = bool(np.allclose(p, veh.p)) and body == getattr(self.backend, "vehicle_name", body)
+                is_vehicle = body == getattr(self.backend, "vehicle_name", body)
                 truths.append(TruthSample(t, body, p, R, veh.v if is_vehicle else None,
                                           veh.omega if is_vehicle else None))
-        return self.mocap.due(t), truths
+        due = self.mocap.due(t)
+        if due:
+            wall, name = self.wall_clock(), getattr(self.backend, "vehicle_name", None)
+            for s in due:
+                if s.body == name:
+                    self._out_wall[int(math.floor(s.stamp * 1000.0 + 0.5)) & 0xFFFFFFFF] = wall
+            if len(self._out_wall) > 400:        # answered ones are popped; drop the unanswered
+                for k in list(self._out_wall)[:200]:
+                    del self._out_wall[k]
+            if self.lockstep is not None:
+                self._expect(due)
+        return due, truths
+
+    def _expect(self, samples) -> None:
+        """Tell the lock-step about frames that went out whole (every body of one capture,
+        which may be delivered over a few steps): those the controller answers (it evaluates
+        complete frames). A frame missing a body (a dropout) is expected never."""
+        n = len(self.mocap.bodies)
+        for s in samples:
+            got = self._partial.setdefault(s.stamp, set())
+            got.add(s.body)
+            if len(got) == n:
+                del self._partial[s.stamp]
+                self.lockstep.published(s.stamp)
+        for stamp in [st for st in self._partial if st < self.t - 1.0]:
+            del self._partial[stamp]

@@ -27,6 +27,7 @@ from typing import List, Optional
 
 import numpy as np
 
+from tps_control import cdr
 from tps_control.geometry import rot_to_quat, rot_z
 from tps_control.node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
 from tps_sim_bridge.autopilot.copter import PARAM_SPECS, Copter, CopterConfig
@@ -37,6 +38,7 @@ from tps_sim_bridge.plant.realism import parse_push
 from tps_sim_bridge.simulated_mocap import MocapConfig, SimulatedMocap, parse_occlusion
 
 NODE_NAME = 'sil_plant'
+_ZERO36 = (0.0,) * 36
 
 
 class BadParameter(Exception):
@@ -48,7 +50,7 @@ class BadParameter(Exception):
 # name, default, description, (low, high)
 _DOUBLES = [
     ('real_time_factor', 1.0, 'sim seconds per wall second (0 = as fast as possible)', (0.0, 1000.0)),
-    ('clock_rate_hz', 500.0, '/clock publication rate in sim time (Hz)', (1.0, 20000.0)),
+    ('clock_rate_hz', 100.0, '/clock publication rate in sim time (Hz); every node takes each one', (1.0, 20000.0)),
     ('initial_time_s', 1.0, 'sim time at start (s); > 0 so no stamp is the "unset" zero', (0.0, 1e9)),
     ('vehicle.mass', 1.442, 'vehicle mass (kg)', (0.01, 1000.0)),
     ('vehicle.thrust_max', 28.29, 'collective thrust at full throttle (N)', (0.01, 1e5)),
@@ -71,6 +73,11 @@ _DOUBLES = [
     ('realism.motor_time_constant', 0.0, 'first-order motor lag on thrust and torque (s; 0 = none)', (0.0, 1.0)),
     ('realism.thrust_disturbance', 0.0, 'constant thrust disturbance b along body z (N; may be < 0)', (-100.0, 100.0)),
     ('realism.wind_drag', 0.0, 'drag coefficient of the vehicle for wind (N s/m; 0 = no wind)', (0.0, 100.0)),
+    ('lock_step.delay_s', 0.010, 'lock-step: mocap capture -> setpoint applied (sim s)', (0.0, 1.0)),
+    ('lock_step.lead_s', 0.050, 'lock-step: how far past an unanswered frame the plant runs while no '
+     'setpoints flow (sim s; above the bridge\'s external-nav period)', (0.0, 10.0)),
+    ('lock_step.timeout_s', 0.5, 'lock-step: wall seconds to wait for the chain before going on '
+     '(counted)', (0.0, 60.0)),
 ]
 _ZERO_OK = {'real_time_factor', 'initial_time_s', 'vehicle.thrust_expo', 'vehicle.initial_yaw',
             'mocap.latency_s', 'mocap.jitter_s', 'mocap.position_noise_m', 'mocap.attitude_noise_rad',
@@ -96,7 +103,10 @@ _STRINGS = [
     ('mavlink.udp_out', '', "optional 'host:port' ground-station UDP link ('' = none)"),
     ('inner.attitude_model', 'pid', "attitude loop: 'pid' or 'first_order' ((2.5.26))"),
 ]
-_BOOLS = [('mavlink.require_external_nav', True,
+_BOOLS = [('lock_step.enabled', False,
+           'lock-step with the node chain (tps_sim_bridge.lockstep): the plant waits for the '
+           'setpoint of each mocap frame and applies it at capture + lock_step.delay_s'),
+          ('mavlink.require_external_nav', True,
            'arming/position need EK3_SRC1_POSXY=6 and fresh VISION_POSITION_ESTIMATE/ODOMETRY'),
           ('realism.battery_sag', False,
            'a sagging LiPo (plant.realism.BatteryParams, battery.capacity_mah) scales thrust and is reported')]
@@ -144,7 +154,11 @@ def make_node_class():
                     PoseStamped, self.p['mocap.topic_format'].format(body=body), sensor_qos)
                 self.truth_pubs[body] = self.create_publisher(
                     Odometry, self.p['ground_truth_topic_format'].format(body=body), sensor_qos)
-            self._PoseStamped, self._Odometry, self._Clock = PoseStamped, Odometry, Clock
+            frame = self.p['world_frame_id']
+            self._pose_enc = cdr.PoseStampedEncoder(frame)
+            self._truth_enc = {body: cdr.OdometryEncoder(frame, f'{body}/base_link')
+                               for body in self.plant.mocap.bodies}
+            self._truth_subs = {}
             self._next_clock = self.plant.t
             self._events_seen = 0
 
@@ -277,47 +291,47 @@ def make_node_class():
                                    p['mavlink.sysid'], p['mavlink.compid'])
             except ValueError as e:
                 raise BadParameter('mavlink.udp_out', str(e)) from None
+            lockstep = None
+            if p['lock_step.enabled']:
+                from tps_sim_bridge.lockstep import LockStep, LockStepConfig
+                if p['lock_step.delay_s'] < p['mocap.latency_s'] + 3 * p['mocap.jitter_s']:
+                    raise BadParameter('lock_step.delay_s', f"{p['lock_step.delay_s']} s is shorter "
+                                       f"than the mocap latency (mocap.latency_s {p['mocap.latency_s']} s "
+                                       f"+ 3 x mocap.jitter_s): no setpoint could be on time")
+                lockstep = LockStep(LockStepConfig(p['lock_step.delay_s'], p['lock_step.lead_s'],
+                                                   p['lock_step.timeout_s']))
             return SilPlant(backend, copter, inner, ThrustMap(p['vehicle.thrust_max'], p['vehicle.thrust_expo']),
                             mocap, telemetry, link, p['physics_rate_hz'], p['autopilot_rate_hz'],
                             weight_n=p['vehicle.mass'] * 9.81,
                             battery=BatteryModel(p['battery.voltage_v'], p['battery.capacity_mah'],
-                                                 p['battery.hover_current_a']))
+                                                 p['battery.hover_current_a']), lockstep=lockstep)
 
         # -- publishing -------------------------------------------------------------
         @staticmethod
-        def _stamp(msg, t):
+        def _sec_ns(t):
             ns = int(round(t * 1e9))
-            msg.sec, msg.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+            return ns // 1_000_000_000, ns % 1_000_000_000
 
         def publish(self, samples, truths) -> None:
-            frame = self.p['world_frame_id']
+            """Mocap poses, ground truth (only while someone listens: it is for recorders)
+            and /clock, serialized by tps_control.cdr."""
             for s in samples:
-                m = self._PoseStamped()
-                self._stamp(m.header.stamp, s.stamp)
-                m.header.frame_id = frame
-                m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(c) for c in s.p)
-                o = m.pose.orientation
-                o.x, o.y, o.z, o.w = (float(c) for c in s.q)
-                self.mocap_pubs[s.body].publish(m)
+                self.mocap_pubs[s.body].publish(self._pose_enc.encode(
+                    *self._sec_ns(s.stamp), s.p.tolist(), s.q.tolist()))
             for tr in truths:
-                m = self._Odometry()
-                self._stamp(m.header.stamp, tr.t)
-                m.header.frame_id = frame
-                m.child_frame_id = f'{tr.body}/base_link'
-                m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z = (float(c) for c in tr.p)
-                o = m.pose.pose.orientation
-                o.x, o.y, o.z, o.w = (float(c) for c in rot_to_quat(tr.R))
+                pub = self.truth_pubs[tr.body]
+                if not self._truth_wanted(tr.body, pub):
+                    continue
+                R = tr.R
                 if tr.v is not None:
-                    vb = tr.R.T @ tr.v
-                    m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.linear.z = (float(c) for c in vb)
-                    w = tr.omega
-                    m.twist.twist.angular.x, m.twist.twist.angular.y, m.twist.twist.angular.z = (float(c) for c in w)
-                self.truth_pubs[tr.body].publish(m)
+                    v, w = (R.T @ tr.v).tolist(), tr.omega.tolist()
+                else:
+                    v = w = (0.0, 0.0, 0.0)
+                pub.publish(self._truth_enc[tr.body].encode(
+                    *self._sec_ns(tr.t), tr.p.tolist(), rot_to_quat(R).tolist(), _ZERO36, v, w, _ZERO36))
             t = self.plant.t
             if t >= self._next_clock - 1e-9:
-                c = self._Clock()
-                self._stamp(c.clock, t)
-                self.clock_pub.publish(c)
+                self.clock_pub.publish(cdr.encode_clock(*self._sec_ns(t)))
                 self._next_clock += 1.0 / self.p['clock_rate_hz']
             ev = self.plant.copter.events
             if len(ev) > self._events_seen:
@@ -325,35 +339,92 @@ def make_node_class():
                     self.get_logger().warning(f'autopilot: {e}')
                 self._events_seen = len(ev)
 
+        def _truth_wanted(self, body, pub) -> bool:
+            """Whether the body's ground-truth topic has a subscriber (asked once a second)."""
+            now = time.monotonic()
+            known = self._truth_subs.get(body)
+            if known is None or now - known[1] > 1.0:
+                known = self._truth_subs[body] = (pub.get_subscription_count() > 0, now)
+            return known[0]
+
     return SilPlantNode, rclpy
 
 
 def _run(node, executor, signals) -> int:
-    """The physics loop, paced against the wall clock at real_time_factor; ROS spun at 50 Hz."""
+    """The physics loop. Paced against the wall clock at real_time_factor; under lock-step it
+    runs as fast as the node chain answers (tps_sim_bridge.lockstep) and is paced only while
+    nothing is waited for. ROS callbacks run in the pacing waits and every 20 ms."""
     plant, rtf = node.plant, node.p['real_time_factor']
+    ls = plant.lockstep
     print(f'{NODE_NAME}: MAVLink TCP {node.p["mavlink.tcp_host"]}:{plant.link.tcp_port} '
           f'backend={node.p["backend"]}/{node.p["system"]} bodies={plant.mocap.bodies} '
-          f'physics={node.p["physics_rate_hz"]} Hz rtf={rtf}', flush=True)
+          f'physics={node.p["physics_rate_hz"]} Hz rtf={rtf}'
+          + (f' lock-step delay {ls.cfg.delay_s} s' if ls else ''), flush=True)
     wall0, sim0 = time.monotonic(), plant.t
+    pace_wall, pace_sim = wall0, sim0     # the pacing origin (moved on after lock-step waits)
     next_spin = wall0
     try:
         while signals.count == 0:
+            if plant.t + plant.dt > plant.lock_limit() + 1e-9:
+                _wait_for_chain(node, executor, signals)
+                pace_wall, pace_sim = time.monotonic(), plant.t    # pace on from here
+                continue
             samples, truths = plant.step()
             node.publish(samples, truths)
             now = time.monotonic()
-            if rtf > 0.0:
-                ahead = (plant.t - sim0) / rtf - (now - wall0)
+            if rtf > 0.0 and plant.lock_limit() == math.inf:
+                ahead = (plant.t - pace_sim) / rtf - (now - pace_wall)
                 if ahead > 0.002:
-                    time.sleep(ahead)
+                    _sleep_spinning(executor, ahead)
                     now = time.monotonic()
+            elif rtf > 0.0:
+                pace_wall, pace_sim = now, plant.t
             if now >= next_spin:
                 executor.spin_once(timeout_sec=0.0)
                 next_spin = now + 0.02
     finally:
         plant.link.close()
     achieved = (plant.t - sim0) / max(time.monotonic() - wall0, 1e-9)
-    print(f'{NODE_NAME}: stopped at sim t={plant.t:.3f} s, achieved real-time factor {achieved:.3f}', flush=True)
+    lat = sorted(plant.chain_latency_s)
+    if lat:
+        print(f'{NODE_NAME}: setpoint latency (sample out -> setpoint in, wall): '
+              f'median {1e3 * lat[len(lat) // 2]:.2f} ms, p99 {1e3 * lat[int(0.99 * (len(lat) - 1))]:.2f} ms, '
+              f'max {1e3 * lat[-1]:.2f} ms, n {len(lat)}', flush=True)
+    print(f'{NODE_NAME}: stopped at sim t={plant.t:.3f} s, achieved real-time factor {achieved:.3f}'
+          + (f', lock-step {ls.counts}' if ls else ''), flush=True)
     return EXIT_OK
+
+
+def _sleep_spinning(executor, seconds: float) -> None:
+    """Sleep, handing the time to ROS callbacks (the EventsExecutor handles one per spin)."""
+    end = time.monotonic() + seconds
+    while (left := end - time.monotonic()) > 0.0005:
+        executor.spin_once(timeout_sec=left)
+
+
+def _wait_for_chain(node, executor, signals) -> None:
+    """Lock-step: the chain has not answered the oldest expected frame; read the link until
+    it does, or give up after lock_step.timeout_s (counted, logged)."""
+    plant = node.plant
+    deadline = time.monotonic() + plant.lockstep.cfg.timeout_s
+    next_spin = time.monotonic() + 0.02
+    while plant.t + plant.dt > plant.lock_limit() + 1e-9 and signals.count == 0:
+        now = time.monotonic()
+        if now >= deadline:
+            ls = plant.lockstep
+            waited = ls.pending[0] if ls.pending else math.nan
+            ls.give_up()
+            node.get_logger().warning(
+                f'lock-step: no answer for the frame of {waited:.3f} s within {ls.cfg.timeout_s} s '
+                f'(wall), at sim t={plant.t:.3f} s (last setpoint for {ls.last_setpoint:.3f} s, '
+                f'last navigation {ls.last_navigation:.3f} s); free-running until the chain '
+                f'answers again ({ls.counts["timeouts"]} timeouts)')
+            return
+        plant.link.wait(min(deadline, next_spin) - now)
+        plant.receive(plant.t)
+        if time.monotonic() >= next_spin:
+            executor.spin_once(timeout_sec=0.0)
+            next_spin = time.monotonic() + 0.02
 
 
 def main(args: Optional[List[str]] = None) -> int:

@@ -24,6 +24,7 @@ Exit codes: 0 pass; 1 a criterion or the mission failed; 2 bad arguments or scen
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import os
 import re
@@ -37,7 +38,9 @@ from typing import List, Optional
 
 from .sitl import mission as mission_mod
 from .sitl import processes, results
-from .sitl.scenario import ScenarioError, build_nodes, config_root, load, plant_names
+from tps_control.node_runtime import make_executor
+
+from .sitl.scenario import ComposedSpec, ScenarioError, build_nodes, config_root, load, plant_names
 
 EXIT_PASS, EXIT_FAIL, EXIT_BAD, EXIT_NODE_DIED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 MARKER = '.tps_sitl_run'
@@ -57,6 +60,13 @@ def parse_args(argv):
                    'with --attach: ROS_DOMAIN_ID of the environment)')
     r.add_argument('--attach', action='store_true', help='the nodes run already (e.g. started by '
                    'launch/sitl.launch.py): fly, record and report only')
+    for flag, dest, value, text in (
+            ('--lock-step', 'lock_step', True, 'lock-step plant and nodes (overrides the scenario)'),
+            ('--real-time', 'lock_step', False, 'no lock-step: paced by the wall clock only'),
+            ('--compose', 'compose', True, 'mocap_ingest, tps_controller and mavlink_bridge in one '
+             'tps_compose process'),
+            ('--separate', 'compose', False, 'every node its own process (overrides compose:)')):
+        r.add_argument(flag, dest=dest, action='store_const', const=value, help=text)
     c = sub.add_parser('check', help='validate the scenario and print the node commands')
     c.add_argument('scenario')
     a = p.parse_args(argv)
@@ -102,7 +112,7 @@ def make_runner_node(ctx, vehicle: str):
     events = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=50,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
     sensor = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=5)
-    clock_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1)
+    clock_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
     ns = f'/{vehicle}'
 
     class Runner:
@@ -242,6 +252,29 @@ def _fly(scn, sup, runner, ex, sig, wall0, mis, progress):
     return None, ''
 
 
+def _lock_step_counts(sup, plants):
+    """The plants' lock-step counts (frames, setpoints, late, timeouts, nav), summed."""
+    total = {}
+    for name in plants:
+        m = re.findall(r'lock-step (\{[^}]*\})', sup.get(name).tail(50))
+        if m:
+            for k, v in ast.literal_eval(m[-1]).items():
+                total[k] = total.get(k, 0) + v
+    return total or None
+
+
+def _chain_latency(sup, plants):
+    """The plants' setpoint latency line (sample out -> setpoint at the autopilot, wall, ms)."""
+    out = {}
+    for name in plants:
+        m = re.findall(r'setpoint latency \(.*?\): median ([0-9.]+) ms, p99 ([0-9.]+) ms, max ([0-9.]+) ms, '
+                       r'n ([0-9]+)', sup.get(name).tail(50))
+        if m:
+            med, p99, mx, n = m[-1]
+            out[name] = {'median_ms': float(med), 'p99_ms': float(p99), 'max_ms': float(mx), 'n': int(n)}
+    return out or None
+
+
 def _achieved_rtf(sup, plants):
     vals = []
     for name in plants:
@@ -259,7 +292,8 @@ def run(args) -> int:
         prepare_out(out)
         plants = plant_names(scn)
         ports = {p: processes.free_udp_port() for p in plants}
-        specs = [] if args.attach else build_nodes(scn, config_root(), ports, args.speed)
+        specs = [] if args.attach else build_nodes(scn, config_root(), ports, args.speed,
+                                                   args.lock_step, args.compose)
         exes = {s.name: processes.find_executable(s.executable) for s in specs}
         recorder = processes.find_executable('bag_record')
         reporter = processes.find_executable('flight_report')
@@ -267,6 +301,7 @@ def run(args) -> int:
         print(f'tps_sitl: {e}', file=sys.stderr)
         return EXIT_BAD
     speed = args.speed if args.speed is not None else scn.real_time_factor
+    lock = scn.lock_step if args.lock_step is None else args.lock_step
     if args.domain_id is not None:
         domain = args.domain_id
     elif args.attach:
@@ -277,13 +312,13 @@ def run(args) -> int:
     (out / 'ros_home').mkdir(exist_ok=True)
     (out / 'scenario.yaml').write_text(Path(args.scenario).read_text())
     print(f'tps_sitl {scn.name}: ROS_DOMAIN_ID={domain}, '
-          + ('attached to running nodes' if args.attach else f'MAVLink UDP {ports}, speed {speed:g}')
+          + ('attached to running nodes' if args.attach else f'MAVLink UDP {ports}, speed {speed:g}'
+             + (f', lock-step (delay {1e3 * scn.lock_step_delay_s:g} ms)' if lock else ', real time'))
           + f', out {out}',
           file=sys.stderr, flush=True)
 
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     sig = _Signals()
@@ -293,11 +328,11 @@ def run(args) -> int:
     rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     ex = runner = None
     mis = mission_mod.Mission(scn.mission, scn.faults)
-    code, death = None, ''
+    code, death, cpu_pct = None, '', {}
     progress = Progress(sys.stderr, scn.name, len(scn.mission))
     try:
         runner = make_runner_node(ctx, scn.vehicle)
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = make_executor(context=ctx)
         ex.add_node(runner.node)
         sup.start('bag_record', [recorder, '-o', str(out / 'bag'), '--storage', scn.record_storage,
                                  '--use-sim-time', *scn.record_topics])
@@ -305,7 +340,10 @@ def run(args) -> int:
             child = sup.start(s.name, s.argv(exes[s.name], s.write_params(out / 'params')))
             print(f'tps_sitl {scn.name}: started {s.name} ({s.executable}) pid {child.pid}',
                   file=sys.stderr, flush=True)
+        cpu0, cpu_wall0 = sup.cpu_seconds(), time.monotonic()
         code, death = _fly(scn, sup, runner, ex, sig, wall0, mis, progress)
+        cpu1, cpu_wall = sup.cpu_seconds(), time.monotonic() - cpu_wall0
+        cpu_pct = {n: round(100.0 * (cpu1[n] - cpu0[n]) / cpu_wall, 1) for n in cpu1 if n in cpu0}
     except KeyboardInterrupt:
         mis.abort(runner.t or 0.0 if runner else 0.0, 'interrupted')
         code = EXIT_INTERRUPTED
@@ -328,7 +366,10 @@ def run(args) -> int:
     mres = mis.results()
     run_info = {'wall_time_s': time.monotonic() - wall0, 'sim_time_s': mres['sim_time_s'], 'speed': speed,
                 'achieved_rtf': None if args.attach else _achieved_rtf(sup, plants), 'domain_id': domain, 'exit_codes': codes,
-                'recorder_exit_code': codes.get('bag_record')}
+                'recorder_exit_code': codes.get('bag_record'), 'cpu_pct': cpu_pct,
+                'lock_step': _lock_step_counts(sup, plants) if lock else None,
+                'setpoint_latency': None if args.attach else _chain_latency(sup, plants),
+                'composed': [m.name for s in specs if isinstance(s, ComposedSpec) for m in s.members]}
     summary = None
     if (out / 'bag' / 'metadata.yaml').exists():
         cmd = [reporter, str(out / 'bag'), '--out', str(out / 'report'), '--settle-time',

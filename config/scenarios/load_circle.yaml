@@ -15,7 +15,6 @@ nodes:
       system: slung_load
       load.mass: 0.145
       load.cable_length: 0.9
-      clock_rate_hz: 250.0             # /clock goes to every node: half the default's CPU
       ardupilot.GUID_OPTIONS: 8.0
       ardupilot.ATC_ANGLE_BOOST: 0.0
       ardupilot.MOT_THST_HOVER: 0.55   # (M + m) g / thrust_max: the take-off lifts the load too

@@ -16,7 +16,6 @@ nodes:
     parameters:
       backend: model
       system: quadrotor
-      clock_rate_hz: 250.0             # /clock goes to every node: half the default's CPU
       ardupilot.GUID_OPTIONS: 8.0      # bit 3: SET_ATTITUDE_TARGET thrust is thrust
       ardupilot.ATC_ANGLE_BOOST: 0.0   # the controller's thrust is already the full force
   mocap:

@@ -18,7 +18,6 @@ nodes:
       load.mass: 0.144
       load.cable_length: 0.5
       realism.thrust_disturbance: 0.2  # b of Fig 2.10 (N, along body z)
-      clock_rate_hz: 250.0             # /clock goes to every node: half the default's CPU
       ardupilot.GUID_OPTIONS: 8.0      # bit 3: SET_ATTITUDE_TARGET thrust is thrust
       ardupilot.ATC_ANGLE_BOOST: 0.0
       ardupilot.MOT_THST_HOVER: 0.55   # (M + m) g / thrust_max: the take-off lifts the load too

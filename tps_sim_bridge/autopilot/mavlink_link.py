@@ -11,6 +11,7 @@ No rclpy here.
 from __future__ import annotations
 
 import os
+import select
 import socket
 
 os.environ["MAVLINK20"] = "1"
@@ -91,6 +92,12 @@ class MavlinkLink:
         good = [m for m in msgs if m.get_type() != "BAD_DATA"]
         self.bad_messages += len(msgs) - len(good)
         return good
+
+    def wait(self, timeout_s: float) -> None:
+        """Block until something can be read (or a client connects), at most timeout_s."""
+        socks = [s for s in (self._client if self._client is not None else self._server, self._udp)
+                 if s is not None]
+        select.select(socks, [], [], max(0.0, timeout_s))
 
     def send(self, name: str, fields: dict) -> None:
         fields = {k: (v.encode() if isinstance(v, str) else v) for k, v in fields.items()}

@@ -85,7 +85,7 @@ SPECS = (
     Spec("command_retries", INT, "resends of an unanswered command", 2, 0, 10),
     Spec("takeoff_altitude_m", DOUBLE, "altitude of the takeoff service (m above home)", 1.0, 0.1, 100.0),
     Spec("heartbeat_rate_hz", DOUBLE, "our HEARTBEAT rate", 1.0, 0.2, 10.0),
-    Spec("poll_rate_hz", DOUBLE, "how often incoming MAVLink is read", 200.0, 10.0, 2000.0),
+    Spec("poll_rate_hz", DOUBLE, "how often incoming MAVLink is read (Hz, wall clock)", 100.0, 10.0, 2000.0),
     Spec("diagnostics_period_s", DOUBLE, "period of /diagnostics", 1.0, 0.05, 60.0),
     Spec("body_frame", STRING, "child frame of mavlink/odom (default <ns>/base_link)", ""),
 )

@@ -211,7 +211,7 @@ class Session:
             self.counts["setpoints_stale"] += 1
             return False
         self.inputs.last_setpoint_t = now
-        self.step()
+        self.step(now)
         if self.takeoff_alt is not None:
             done = (self.altitude is not None
                     and self.altitude >= self.takeoff_alt - TAKEOFF_DONE_M
@@ -254,9 +254,11 @@ class Session:
         self._arm_when_read()
         self.step()
 
-    def step(self) -> None:
-        """The failsafe ladder on the current inputs; its transitions and commands."""
-        now = self.node_clock()
+    def step(self, now: Optional[float] = None) -> None:
+        """The failsafe ladder on the current inputs (``now``: the node clock, read here
+        unless given); its transitions and commands."""
+        if now is None:
+            now = self.node_clock()
         hb = self.last_heartbeat_wall
         self.inputs.last_heartbeat_t = None if hb is None else now - (self.wall_clock() - hb)
         self.inputs.armed = self.armed

@@ -111,16 +111,19 @@ def _finite(name: str, values) -> np.ndarray:
 
 def rates_target(thrust_n: float, rates_flu, model: ThrustModel,
                  voltage: Optional[float] = None) -> AttitudeTarget:
-    """Thrust (N) + body rates FLU (rad/s) -> SET_ATTITUDE_TARGET with type_mask 128."""
-    _finite("thrust", [thrust_n])
-    w = _finite("body rates", rates_flu)
-    if w.shape != (3,):
-        raise SetpointError(f"body rates: shape {w.shape}, need (3,)")
+    """Thrust (N) + body rates FLU (rad/s) -> SET_ATTITUDE_TARGET with type_mask 128.
+    Plain floats: this runs on every setpoint (200 Hz)."""
+    if len(rates_flu) != 3:
+        raise SetpointError(f"body rates: {len(rates_flu)} values, need 3")
+    p, q, r = (float(x) for x in rates_flu)
+    if not math.isfinite(thrust_n):
+        raise SetpointError(f"thrust = {thrust_n}: not finite")
+    if not math.isfinite(p + q + r):
+        raise SetpointError(f"body rates = {[p, q, r]}: not finite")
     if thrust_n < 0:
         raise SetpointError(f"thrust = {thrust_n} N: negative")
     u, sat = model.to_normalized(thrust_n, voltage)
-    return AttitudeTarget(MASK_RATES, (1.0, 0.0, 0.0, 0.0),
-                          tuple(frames_ned.flu_to_frd(w).tolist()), u, sat)
+    return AttitudeTarget(MASK_RATES, (1.0, 0.0, 0.0, 0.0), (p, -q, -r), u, sat)   # FLU -> FRD
 
 
 def attitude_from_force(force_enu, yaw_enu: float) -> tuple[np.ndarray, float]:

@@ -9,13 +9,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
-from typing import Optional, Tuple, Union
+from typing import Optional, Union
 
 import numpy as np
 
-from tps_control.geometry import quat_to_rot
+from tps_control import rot3
 
-from .frames import log_so3, project_to_so3
+from .frames import project_to_so3
 
 
 class Reject(str, Enum):
@@ -33,20 +33,22 @@ class Reject(str, Enum):
     ATTITUDE_JUMP = 'attitude_jump'        # implied rate above max_angular_rate
 
 
-def orientation_from_quat(q_xyzw, norm_tolerance: float
-                          ) -> Union[np.ndarray, Reject]:
-    """Rotation matrix of q (x, y, z, w), renormalised when | |q| - 1 | <= norm_tolerance.
+def orientation_from_quat(q_xyzw, norm_tolerance: float) -> Union[tuple, Reject]:
+    """Rotation of q (x, y, z, w) as a rot3 matrix, renormalised when | |q| - 1 | <=
+    norm_tolerance.
 
     Float32 sources (libmotioncapture, QTM) deliver |q| - 1 of order 1e-5..1e-4, hence a
     tolerance rather than exact equality; a quaternion further off is corrupt, not rounded.
     """
-    q = np.asarray(q_xyzw, dtype=float)
-    if q.shape != (4,) or not np.all(np.isfinite(q)):
+    if len(q_xyzw) != 4:
         return Reject.NON_FINITE
-    n = float(np.linalg.norm(q))
+    x, y, z, w = (float(c) for c in q_xyzw)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not math.isfinite(n):
+        return Reject.NON_FINITE
     if not abs(n - 1.0) <= norm_tolerance:
         return Reject.NON_UNIT_QUATERNION
-    return quat_to_rot(q / n)
+    return rot3.quat_to_rot(x / n, y / n, z / n, w / n)
 
 
 def orientation_from_matrix(M, tolerance: float) -> Union[np.ndarray, Reject]:
@@ -59,11 +61,13 @@ def orientation_from_matrix(M, tolerance: float) -> Union[np.ndarray, Reject]:
     return project_to_so3(M)
 
 
-def finite_position(p) -> Union[np.ndarray, Reject]:
-    p = np.asarray(p, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
+def finite_position(p) -> Union[tuple, Reject]:
+    if len(p) != 3:
         return Reject.NON_FINITE
-    return p
+    x, y, z = (float(c) for c in p)
+    if not math.isfinite(x + y + z):
+        return Reject.NON_FINITE
+    return (x, y, z)
 
 
 @dataclass(frozen=True)
@@ -106,17 +110,17 @@ class JumpLimits:
     attitude_tolerance: float        # rad
 
 
-def check_jump(p: np.ndarray, R: np.ndarray, stamp: float,
-               ref: Optional[Tuple[np.ndarray, np.ndarray, float]],
-               limits: JumpLimits) -> Optional[Reject]:
-    """Jump check of (p, R) at ``stamp`` against ``ref`` = (p, R, stamp) last accepted."""
+def check_jump(p, R, stamp: float, ref: Optional[tuple], limits: JumpLimits) -> Optional[Reject]:
+    """Jump check of (p, R) at ``stamp`` against ``ref`` = (p, R, stamp) last accepted
+    (positions as 3-sequences, rotations as rot3 matrices or 3x3 arrays)."""
     if ref is None:
         return None
     p0, R0, t0 = ref
     dt = stamp - t0
-    if float(np.linalg.norm(p - p0)) > limits.max_speed * dt + limits.position_tolerance:
+    d = math.sqrt(sum((a - b) ** 2 for a, b in zip(p, p0)))
+    if d > limits.max_speed * dt + limits.position_tolerance:
         return Reject.POSITION_JUMP
-    angle = float(np.linalg.norm(log_so3(R0.T @ R)))
-    if angle > limits.max_angular_rate * dt + limits.attitude_tolerance:
+    x, y, z = rot3.log(rot3.mul_t(R0, R))
+    if math.sqrt(x * x + y * y + z * z) > limits.max_angular_rate * dt + limits.attitude_tolerance:
         return Reject.ATTITUDE_JUMP
     return None

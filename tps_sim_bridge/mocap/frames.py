@@ -24,10 +24,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from tps_control import rot3
 from tps_control.geometry import rot_to_quat
 
 UP_AXES = ('z', 'y')
@@ -80,6 +82,20 @@ class WorldTransform:
     def apply(self, p_M: np.ndarray, R_M: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         return self.R @ p_M + self.t, self.R @ R_M
 
+    @cached_property
+    def _floats(self):
+        """(rot3 R, t tuple), or None for the identity (Z-up world at the mocap origin)."""
+        R, t = rot3.from_array(self.R), tuple(float(c) for c in self.t)
+        return None if R == rot3.IDENTITY and t == (0.0, 0.0, 0.0) else (R, t)
+
+    def apply_floats(self, p_M: tuple, R_M: tuple) -> tuple:
+        """:meth:`apply` on a 3-tuple and a rot3 matrix (the per-frame path)."""
+        if self._floats is None:
+            return p_M, R_M
+        R, t = self._floats
+        x, y, z = rot3.apply(R, p_M)
+        return (x + t[0], y + t[1], z + t[2]), rot3.mul(R, R_M)
+
 
 @dataclass(frozen=True)
 class BodyOffset:
@@ -98,6 +114,20 @@ class BodyOffset:
 
     def apply(self, p_W_rb: np.ndarray, R_W_rb: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         return p_W_rb + R_W_rb @ self.t, R_W_rb @ self.R
+
+    @cached_property
+    def _floats(self):
+        """(rot3 R, t tuple), or None when base_link is the rigid body's frame."""
+        R, t = rot3.from_array(self.R), tuple(float(c) for c in self.t)
+        return None if R == rot3.IDENTITY and t == (0.0, 0.0, 0.0) else (R, t)
+
+    def apply_floats(self, p_W_rb: tuple, R_W_rb: tuple) -> tuple:
+        """:meth:`apply` on a 3-tuple and a rot3 matrix (the per-frame path)."""
+        if self._floats is None:
+            return p_W_rb, R_W_rb
+        R, t = self._floats
+        x, y, z = rot3.apply(R_W_rb, t)
+        return (p_W_rb[0] + x, p_W_rb[1] + y, p_W_rb[2] + z), rot3.mul(R_W_rb, R)
 
 
 def project_to_so3(M: np.ndarray) -> np.ndarray:

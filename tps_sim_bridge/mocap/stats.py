@@ -10,7 +10,7 @@ that arrived with a valid stamp. Figures are over a sliding window of the last
 * jitter_s: standard deviation of the intervals between consecutive capture stamps;
 * dropouts: frames missing, from frame numbers when the source has them (Qualisys), else
   estimated as round(interval / nominal) - 1 per interval, nominal = the window's median
-  interval (needs 10 intervals before counting).
+  interval (needs 10 intervals before counting; re-estimated every 20 frames).
 """
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ import statistics
 from dataclasses import dataclass
 from typing import Optional
 
+NOMINAL_EVERY = 20     # frames between re-estimates of the nominal interval
 
 @dataclass(frozen=True)
 class LinkFigures:
@@ -41,6 +42,8 @@ class LinkStats:
         self._last_frame_number: Optional[int] = None
         self.frames = 0
         self.dropouts = 0
+        self._nominal: Optional[float] = None
+        self._since_nominal = 0
 
     def add(self, stamp: float, receipt: float, frame_number: Optional[int] = None):
         interval = None
@@ -51,9 +54,8 @@ class LinkStats:
             if gap > 0:
                 self.dropouts += gap
         elif interval is not None:
-            intervals = [iv for _, _, iv in self._w if iv is not None]
-            if len(intervals) >= 10:
-                nominal = statistics.median(intervals)
+            nominal = self._nominal_interval()
+            if nominal is not None:
                 self.dropouts += max(0, round(interval / nominal) - 1)
         if frame_number is not None:
             self._last_frame_number = frame_number
@@ -62,6 +64,16 @@ class LinkStats:
         self._w.append((stamp, receipt - stamp, interval))
         self.frames += 1
         self._trim(stamp)
+
+    def _nominal_interval(self) -> Optional[float]:
+        """The window's median interval (needs 10), recomputed every ``NOMINAL_EVERY``
+        frames: a median per frame over a 2 s window was this module's whole cost."""
+        self._since_nominal += 1
+        if self._nominal is None or self._since_nominal >= NOMINAL_EVERY:
+            intervals = [iv for _, _, iv in self._w if iv is not None]
+            if len(intervals) >= 10:
+                self._nominal, self._since_nominal = statistics.median(intervals), 0
+        return self._nominal
 
     def _trim(self, now_stamp: float):
         while self._w and self._w[0][0] < now_stamp - self.window_s:

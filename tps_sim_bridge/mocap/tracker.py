@@ -27,11 +27,11 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from tps_control.geometry import rot_to_quat
+from tps_control import rot3
 
 from .checks import (JumpLimits, Reject, StampLimits, check_jump, check_stamp,
                      finite_position, orientation_from_matrix, orientation_from_quat)
-from .frames import BodyOffset, WorldTransform, continuous_quat
+from .frames import BodyOffset, WorldTransform
 from .stats import LinkStats
 from .velocity_filter import AngularRateFilter, ConstantAccelerationFilter, FilterParams
 
@@ -135,11 +135,14 @@ class BodyTracker:
             return self._reject(p_M)
         if raw.rotation is not None:
             R_M = orientation_from_matrix(raw.rotation, cfg.rotation_tolerance)
+            if not isinstance(R_M, Reject):
+                R_M = rot3.from_array(R_M)
         else:
             R_M = orientation_from_quat(raw.quat_xyzw, cfg.quaternion_norm_tolerance)
         if isinstance(R_M, Reject):
             return self._reject(R_M)
-        p, R = cfg.offset.apply(*cfg.world.apply(p_M, R_M))
+        # plain floats from here (rot3 / 3-tuples): this runs per frame per body
+        p, R = cfg.offset.apply_floats(*cfg.world.apply_floats(p_M, R_M))
 
         fresh = self.state in (State.NEVER_SEEN, State.STALE)
         t_filter = raw.stamp if raw.source_time is None else raw.source_time
@@ -159,22 +162,23 @@ class BodyTracker:
         self._ref = (p, R, raw.stamp)
         self.last_stamp = raw.stamp
         self.accepted += 1
-        _, v, _ = self._pos.update(t_filter, p)
-        _, w, _ = self._att.update(t_filter, R)
+        _, v, _ = self._pos.update_floats(t_filter, p)
+        _, w, _ = self._att.update_floats(t_filter, R)
         self._good += 1
         if self.state is State.ACQUIRING and self._good >= cfg.recovery_frames:
             self.state = State.TRACKING
         if self.state is not State.TRACKING:
             return None, why
-        q = continuous_quat(rot_to_quat(R), self._q_prev)
+        q = rot3.rot_to_quat(R)
+        if self._q_prev is not None and sum(a * b for a, b in zip(q, self._q_prev)) < 0.0:
+            q = (-q[0], -q[1], -q[2], -q[3])      # sign-continuous along the stream
         self._q_prev = q
         return Estimate(
-            stamp=raw.stamp, position=p, rotation=R, quat_xyzw=q, velocity_world=v,
-            velocity_body=R.T @ v, omega_body=w,
-            position_var=cfg.position_filter.measurement_std ** 2,
+            stamp=raw.stamp, position=np.array(p), rotation=np.array(R), quat_xyzw=np.array(q),
+            velocity_world=np.array(v), velocity_body=np.array(rot3.apply_t(R, v)),
+            omega_body=np.array(w), position_var=cfg.position_filter.measurement_std ** 2,
             attitude_var=cfg.attitude_filter.measurement_std ** 2,
-            velocity_var=float(self._pos.covariance[1, 1]),
-            omega_var=float(self._att.covariance[1, 1])), why
+            velocity_var=self._pos.velocity_variance, omega_var=self._att.rate_variance), why
 
     def check_stale(self, now: float) -> bool:
         """Mark the body STALE when its newest accepted frame is older than the timeout.

@@ -38,9 +38,7 @@ from typing import Tuple
 import numpy as np
 import scipy.linalg
 
-from tps_control.geometry import exp_so3
-
-from .frames import log_so3
+from tps_control import rot3
 
 
 def transition(dt: float) -> np.ndarray:
@@ -79,32 +77,55 @@ class FilterParams:
 
 
 class _Kernel:
-    """The shared linear part: X (3x3, rows position/velocity/acceleration, columns the
-    three axes) and one covariance P (3x3) valid for every axis."""
+    """The shared linear part: X (rows position/velocity/acceleration, columns the three
+    axes) and one covariance P (3x3) valid for every axis. Plain floats (lists of rows):
+    this runs per mocap frame per body, where numpy's call overhead on 3x3 operands was
+    most of the cost; ``steady_state`` below (numpy, scipy) checks the same recursion."""
 
     def __init__(self, params: FilterParams):
         self.params = params
         self.r = params.measurement_std ** 2
-        self.X = np.zeros((3, 3))
-        self.P = params.initial_covariance()
+        self.reset((0.0, 0.0, 0.0))
 
-    def reset(self, first: np.ndarray):
-        self.X = np.zeros((3, 3))
-        self.X[0] = first
-        self.P = self.params.initial_covariance()
+    def reset(self, first):
+        self.X = [list(first), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+        p = self.params
+        self.P = [[p.measurement_std ** 2, 0.0, 0.0], [0.0, p.initial_velocity_std ** 2, 0.0],
+                  [0.0, 0.0, p.initial_acceleration_std ** 2]]
 
     def predict(self, dt: float):
-        F = transition(dt)
-        self.X = F @ self.X
-        self.P = F @ self.P @ F.T + process_noise(dt, self.params.jerk_psd)
+        """X <- F X, P <- F P F^T + Q, written out (F is upper triangular, P symmetric)."""
+        h = 0.5 * dt * dt
+        x0, x1, x2 = self.X
+        self.X = [[a + dt * b + h * c for a, b, c in zip(x0, x1, x2)],
+                  [b + dt * c for b, c in zip(x1, x2)], list(x2)]
+        (a, b, c), (_, d, e), (_, _, f) = self.P
+        r00, r01, r02 = a + dt * b + h * c, b + dt * d + h * e, c + dt * e + h * f   # rows of F P
+        r11, r12 = d + dt * e, e + dt * f
+        q = self.params.jerk_psd
+        d2 = dt * dt
+        d3 = d2 * dt
+        p00 = r00 + dt * r01 + h * r02 + q * d3 * d2 / 20.0
+        p01 = r01 + dt * r02 + q * d2 * d2 / 8.0
+        p02 = r02 + q * d3 / 6.0
+        p11 = r11 + dt * r12 + q * d3 / 3.0
+        p12 = r12 + q * d2 / 2.0
+        p22 = f + q * dt
+        self.P = [[p00, p01, p02], [p01, p11, p12], [p02, p12, p22]]
 
-    def correct(self, innovation: np.ndarray):
-        P = self.P
-        K = P[:, 0] / (P[0, 0] + self.r)
-        self.X += np.outer(K, innovation)
-        IKH = np.eye(3)
-        IKH[:, 0] -= K
-        self.P = IKH @ P @ IKH.T + self.r * np.outer(K, K)   # Joseph form: stays SPD
+    def correct(self, innovation):
+        """Measurement of row 0 (H = e0^T): gain, state, Joseph-form covariance (stays SPD)."""
+        P, r = self.P, self.r
+        s = P[0][0] + r
+        k0, k1, k2 = P[0][0] / s, P[1][0] / s, P[2][0] / s
+        e0, e1, e2 = innovation
+        self.X = [[x + k * e for x, e in zip(row, (e0, e1, e2))] for row, k in zip(self.X, (k0, k1, k2))]
+        p0, p1, p2 = P
+        rows = ([(1.0 - k0) * x for x in p0], [y - k1 * x for x, y in zip(p0, p1)],
+                [y - k2 * x for x, y in zip(p0, p2)])          # (I - K H) P
+        K = (k0, k1, k2)
+        self.P = [[(1.0 - k0) * ap[0] + r * K[i] * k0, -k1 * ap[0] + ap[1] + r * K[i] * k1,
+                   -k2 * ap[0] + ap[2] + r * K[i] * k2] for i, ap in enumerate(rows)]
 
 
 def _dt(t: float, t_last: float) -> float:
@@ -125,25 +146,34 @@ class ConstantAccelerationFilter:
         """Forget the state: the next update initialises from its measurement alone."""
         self.t = None
 
-    def reset(self, t: float, p: np.ndarray):
-        self._k.reset(np.asarray(p, dtype=float))
+    def reset(self, t: float, p):
+        self._k.reset(tuple(float(c) for c in p))
         self.t = t
 
-    def update(self, t: float, p: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Fuse the position p measured at t; returns (position, velocity, acceleration)."""
+    def update_floats(self, t: float, p) -> tuple:
+        """:meth:`update` on a 3-tuple of floats, returning 3-tuples (the per-frame path)."""
         if self.t is None:
             self.reset(t, p)
         else:
             self._k.predict(_dt(t, self.t))
-            self._k.correct(np.asarray(p, dtype=float) - self._k.X[0])
+            x0 = self._k.X[0]
+            self._k.correct((p[0] - x0[0], p[1] - x0[1], p[2] - x0[2]))
             self.t = t
         X = self._k.X
-        return X[0].copy(), X[1].copy(), X[2].copy()
+        return tuple(X[0]), tuple(X[1]), tuple(X[2])
+
+    def update(self, t: float, p: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fuse the position p measured at t; returns (position, velocity, acceleration)."""
+        return tuple(np.array(x) for x in self.update_floats(t, tuple(float(c) for c in p)))
 
     @property
     def covariance(self) -> np.ndarray:
         """Per-axis covariance of (position, velocity, acceleration)."""
-        return self._k.P.copy()
+        return np.array(self._k.P)
+
+    @property
+    def velocity_variance(self) -> float:
+        return self._k.P[1][1]
 
 
 class AngularRateFilter:
@@ -159,30 +189,38 @@ class AngularRateFilter:
         self.R = None
         self.t = None
 
-    def reset(self, t: float, R: np.ndarray):
-        self._k.reset(np.zeros(3))
-        self.R = np.array(R, dtype=float)
+    def reset(self, t: float, R):
+        self._k.reset((0.0, 0.0, 0.0))
+        self.R = rot3.from_array(R)
         self.t = t
 
-    def update(self, t: float, R: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Fuse the attitude R measured at t; returns (R_hat, omega_body, alpha_body)."""
+    def update_floats(self, t: float, R) -> tuple:
+        """:meth:`update` on a rot3 matrix, returning (rot3 R_hat, omega, alpha) tuples."""
         if self.R is None:
             self.reset(t, R)
         else:
             k = self._k
             k.predict(_dt(t, self.t))           # X[0]: rotation since self.R (body frame)
-            R_pred = self.R @ exp_so3(k.X[0])
-            k.X[0] = 0.0                        # re-centre the error state on R_pred
-            k.correct(log_so3(R_pred.T @ np.asarray(R, dtype=float)))
-            self.R = R_pred @ exp_so3(k.X[0])
-            k.X[0] = 0.0
+            R_pred = rot3.mul(self.R, rot3.exp(k.X[0]))
+            k.X[0] = [0.0, 0.0, 0.0]            # re-centre the error state on R_pred
+            k.correct(rot3.log(rot3.mul_t(R_pred, R)))
+            self.R = rot3.mul(R_pred, rot3.exp(k.X[0]))
+            k.X[0] = [0.0, 0.0, 0.0]
             self.t = t
         X = self._k.X
-        return self.R.copy(), X[1].copy(), X[2].copy()
+        return self.R, tuple(X[1]), tuple(X[2])
+
+    def update(self, t: float, R: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fuse the attitude R measured at t; returns (R_hat, omega_body, alpha_body)."""
+        return tuple(np.array(x) for x in self.update_floats(t, rot3.from_array(R)))
 
     @property
     def covariance(self) -> np.ndarray:
-        return self._k.P.copy()
+        return np.array(self._k.P)
+
+    @property
+    def rate_variance(self) -> float:
+        return self._k.P[1][1]
 
 
 # -- steady-state analysis (the documented delay/noise trade-off) -----------------------

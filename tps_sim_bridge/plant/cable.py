@@ -34,10 +34,13 @@ def direction(p: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, float]:
 
 def tension(inv_M: float, inv_m: float, L: float, p, v, P, V, a_q, a_l) -> float:
     """Cable tension (N) the constraint needs; a_q, a_l: cable-free accelerations of the
-    vehicle and the load (m/s^2); inv_M, inv_m: inverse masses (1/kg)."""
-    n, _ = direction(p, P)
-    dv = V - v
-    return (float(n @ (a_q - a_l)) + float(dv @ dv) / L) / (inv_M + inv_m)
+    vehicle and the load (m/s^2); inv_M, inv_m: inverse masses (1/kg). Any 3-sequences
+    (plain float arithmetic: the SIL plant calls this four times per physics step)."""
+    dx, dy, dz = P[0] - p[0], P[1] - p[1], P[2] - p[2]
+    k = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
+    na = k * (dx * (a_q[0] - a_l[0]) + dy * (a_q[1] - a_l[1]) + dz * (a_q[2] - a_l[2]))
+    ux, uy, uz = V[0] - v[0], V[1] - v[1], V[2] - v[2]
+    return (na + (ux * ux + uy * uy + uz * uz) / L) / (inv_M + inv_m)
 
 
 def project(inv_M: float, inv_m: float, L: float, p, v, P, V):

@@ -5,8 +5,9 @@
     omega' = (sat(omega_cmd) - omega) / tau_rate        (inner_loop = "rate": an autopilot
                                                           rate loop as a first-order lag)
 
-World ENU, body FLU, SI units. Integrated with RKMK4 on SO(3) (``so3_integrator``);
-inputs are held constant over a step (zero-order hold).
+World ENU, body FLU, SI units. Integrated with RKMK4 on SO(3) (``so3_integrator``, on
+plain floats: this steps at 1200 Hz in the SIL plant); inputs are held constant over a step
+(zero-order hold).
 """
 from __future__ import annotations
 
@@ -15,13 +16,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tps_control import rot3
 from tps_control.errors import finite_scalar, finite_vector, positive
-from tps_control.geometry import cross, is_rotation
+from tps_control.geometry import is_rotation
 from tps_control.quadrotor import IRIS_INERTIA, IRIS_MASS
 
-from .so3_integrator import rkmk4_step
+from .so3_integrator import rkmk4_step_floats
 
-_E3 = np.array((0.0, 0.0, 1.0))
 INNER_LOOPS = ("torque", "rate")
 
 
@@ -82,6 +83,7 @@ class QuadrotorPlant:
             raise ValueError("initial R is not a rotation matrix")
         self.t = float(t)
         self._Jinv = np.linalg.inv(self.params.inertia)
+        self._J, self._Jinv_t = rot3.from_array(self.params.inertia), rot3.from_array(self._Jinv)
 
     def saturate(self, thrust: float, command: np.ndarray) -> tuple[float, np.ndarray]:
         """Clip thrust to [0, thrust_max] and torque (or rate demand) to its box."""
@@ -94,25 +96,31 @@ class QuadrotorPlant:
         the body-rate demand (rad/s) for inner_loop="rate". Both are saturated first."""
         prm = self.params
         T, u = self.saturate(finite_scalar("thrust", thrust), finite_vector("command", command))
-        m, g, J, Jinv = prm.mass, prm.gravity, prm.inertia, self._Jinv
-        a_ext = prm.F_ext / m
+        ux, uy, uz = u.tolist()
+        c, g = T / prm.mass, prm.gravity
+        ax, ay, az = (prm.F_ext / prm.mass).tolist()
+        J, Jinv = self._J, self._Jinv_t
         if prm.inner_loop == "torque":
             def omega_dot(w):
-                return Jinv @ (u - cross(w, J @ w))
+                jw = rot3.apply(J, w)
+                return rot3.apply(Jinv, (ux - (w[1] * jw[2] - w[2] * jw[1]),
+                                         uy - (w[2] * jw[0] - w[0] * jw[2]),
+                                         uz - (w[0] * jw[1] - w[1] * jw[0])))
         else:
             k = 1.0 / prm.rate_time_constant
 
             def omega_dot(w):
-                return k * (u - w)
+                return (k * (ux - w[0]), k * (uy - w[1]), k * (uz - w[2]))
 
-        def f(t, x, R):
-            v, w = x[3:6], x[6:9]
-            acc = (T / m) * R[:, 2] - g * _E3 + a_ext
-            return np.concatenate((v, acc, omega_dot(w))), w
+        def f(t, x, R):   # plain floats: x = (p, v, omega), R a rot3 matrix (body z = column 2)
+            w = x[6:9]
+            return (*x[3:6], c * R[0][2] + ax, c * R[1][2] + ay, c * R[2][2] - g + az,
+                    *omega_dot(w)), w
 
         s = self.state
-        x1, R1 = rkmk4_step(f, self.t, np.concatenate((s.p, s.v, s.omega)), s.R, float(dt))
-        self.state = QuadrotorState(x1[0:3], x1[3:6], R1, x1[6:9])
+        x1, R1 = rkmk4_step_floats(f, self.t, (*s.p.tolist(), *s.v.tolist(), *s.omega.tolist()),
+                                   rot3.from_array(s.R), float(dt))
+        self.state = QuadrotorState(np.array(x1[0:3]), np.array(x1[3:6]), np.array(R1), np.array(x1[6:9]))
         self.t += float(dt)
 
     def advance(self, duration: float, thrust: float, command, max_step: float = 1e-3) -> None:

@@ -27,13 +27,14 @@ import math
 
 import numpy as np
 
+from tps_control import rot3
 from tps_control.errors import finite_scalar, finite_vector, positive
-from tps_control.geometry import cross, heading, is_rotation, rot_z
+from tps_control.geometry import heading, is_rotation, rot_z
 
 from . import cable
 from .backends import RigidBodyState
 from .quadrotor import QuadrotorPlantParams, QuadrotorState
-from .so3_integrator import rkmk4_step
+from .so3_integrator import rkmk4_step_floats
 
 _E3 = np.array((0.0, 0.0, 1.0))
 LOAD = "load"
@@ -89,6 +90,7 @@ class QuadrotorLoadModel:
         self.retensions = 0
         self.last_tension = 0.0
         self._Jinv = np.linalg.inv(self.params.inertia)
+        self._J, self._Jinv_t = rot3.from_array(self.params.inertia), rot3.from_array(self._Jinv)
         self._on_ground = False
         self.taut = length >= self.L - self.slack_tolerance
         self._ground_contact()
@@ -154,30 +156,43 @@ class QuadrotorLoadModel:
         return 0.0 if self._on_ground else 1.0 / self.params.mass
 
     def _tension(self, P, V, R, p, v, T) -> float:
-        a_q = (T / self.params.mass) * R[:, 2]  # gravity is common to both ends: it cancels
-        return cable.tension(self._inv_M(), 1.0 / self.m, self.L, p, v, P, V, a_q, np.zeros(3))
+        c = T / self.params.mass  # gravity is common to both ends: it cancels
+        a_q = (c * R[0][2], c * R[1][2], c * R[2][2])
+        return cable.tension(self._inv_M(), 1.0 / self.m, self.L, p, v, P, V, a_q, (0.0, 0.0, 0.0))
 
     def _step_coupled(self, dt: float, T: float, tau: np.ndarray) -> None:
+        """One RKMK4 step of vehicle + load on plain floats (so3_integrator): this runs at the
+        SIL plant's physics rate."""
         prm = self.params
-        M, m, g, J, Jinv = prm.mass, self.m, prm.gravity, prm.inertia, self._Jinv
+        M, m, g = prm.mass, self.m, prm.gravity
+        J, Jinv = self._J, self._Jinv_t
+        tx, ty, tz = tau.tolist()
         taut = self.taut and self._tension(self.P, self.V, self.R, self.p, self.v, T) > 0.0
         tensions = []
 
         def f(t, x, R):
             P, V, w, p, v = x[0:3], x[3:6], x[6:9], x[9:12], x[12:15]
-            acc_q = (T / M) * R[:, 2] - g * _E3
-            acc_l = -g * _E3
+            c = T / M
+            aq = [c * R[0][2], c * R[1][2], c * R[2][2] - g]
+            al = [0.0, 0.0, -g]
             if taut:
                 Tc = self._tension(P, V, R, p, v, T)
                 tensions.append(Tc)
-                n, _ = cable.direction(p, P)
-                acc_q = acc_q - (Tc / M) * n
-                acc_l = acc_l + (Tc / m) * n
-            return np.concatenate((V, acc_q, Jinv @ (tau - cross(w, J @ w)), v, acc_l)), w
+                dx, dy, dz = P[0] - p[0], P[1] - p[1], P[2] - p[2]
+                k = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
+                n = (k * dx, k * dy, k * dz)               # load -> vehicle
+                for i in range(3):
+                    aq[i] -= Tc / M * n[i]
+                    al[i] += Tc / m * n[i]
+            jw = rot3.apply(J, w)
+            wd = rot3.apply(Jinv, (tx - (w[1] * jw[2] - w[2] * jw[1]), ty - (w[2] * jw[0] - w[0] * jw[2]),
+                                   tz - (w[0] * jw[1] - w[1] * jw[0])))
+            return (*V, *aq, *wd, *v, *al), w
 
-        x0 = np.concatenate((self.P, self.V, self.omega, self.p, self.v))
-        x1, self.R = rkmk4_step(f, self.t, x0, self.R, dt)
-        self.P, self.V, self.omega, self.p, self.v = x1[0:3], x1[3:6], x1[6:9], x1[9:12], x1[12:15]
+        x0 = (*self.P.tolist(), *self.V.tolist(), *self.omega.tolist(), *self.p.tolist(), *self.v.tolist())
+        x1, R1 = rkmk4_step_floats(f, self.t, x0, rot3.from_array(self.R), dt)
+        self.R = np.array(R1)
+        self.P, self.V, self.omega, self.p, self.v = (np.array(x1[i:i + 3]) for i in range(0, 15, 3))
         self.last_tension = tensions[0] if tensions else 0.0
         self._after_step(taut)
 

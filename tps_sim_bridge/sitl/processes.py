@@ -135,6 +135,18 @@ class Supervisor:
         self.children.append(child)
         return child
 
+    def cpu_seconds(self) -> dict:
+        """utime + stime of every running child (s), from /proc; {} where unreadable."""
+        out = {}
+        tick = os.sysconf('SC_CLK_TCK')
+        for c in self.children:
+            try:
+                fields = Path(f'/proc/{c.pid}/stat').read_text().rsplit(')', 1)[1].split()
+                out[c.name] = (int(fields[11]) + int(fields[12])) / tick
+            except (OSError, IndexError, ValueError):
+                pass
+        return out
+
     def get(self, name: str) -> Child:
         return next(c for c in self.children if c.name == name)
 

@@ -30,6 +30,17 @@ def text(scn, m: dict, outcomes: list, passed: bool, out_dir) -> str:
          + f'; sim {run.get("sim_time_s") or 0:.1f} s in {run["wall_time_s"]:.1f} s wall'
          + (f' (real-time factor asked {run["speed"]:g}, achieved {run["achieved_rtf"]:.2f})'
             if run.get('achieved_rtf') else '')]
+    ls = run.get('lock_step')
+    L.append('mode: ' + (f'lock-step ({ls.get("setpoints", 0)} setpoints of {ls.get("frames", 0)} frames '
+                         f'in step, {ls.get("late", 0)} late, {ls.get("timeouts", 0)} timeouts)' if ls
+                         else 'real time')
+             + (f'; composed {"+".join(run["composed"])}' if run.get('composed') else '')
+             + ('; CPU % of a core: ' + ', '.join(f'{n} {v:g}' for n, v in run['cpu_pct'].items())
+                if run.get('cpu_pct') else ''))
+    for plant, lat in (run.get('setpoint_latency') or {}).items():
+        L.append(f'{plant}: setpoint latency, sample out -> setpoint at the autopilot (wall): median '
+                 f'{lat["median_ms"]:.2f} ms, p99 {lat["p99_ms"]:.2f} ms, max {lat["max_ms"]:.2f} ms '
+                 f'({lat["n"]} setpoints)')
     for ns, v in (m.get('vehicles') or {}).items():
         tr = v.get('tracking_error') or {}
         if tr.get('available'):

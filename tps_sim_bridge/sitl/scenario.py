@@ -9,6 +9,12 @@ and the launch file (launch/sitl.launch.py) both build their node list with
   ``/<vehicle>/mavlink/*``, odometry ``/<vehicle>/odom``);
 * ``real_time_factor`` (> 0): sim seconds per wall second, given to every ``sil_plant``
   (``--speed`` overrides it);
+* ``lock_step`` (bool, default false) and ``lock_step_delay_s`` (default 0.01): every
+  ``sil_plant`` waits for the setpoint of each mocap frame and applies it at capture +
+  delay (tps_sim_bridge.lockstep), so the nodes' own delays become that fixed delay and the
+  flight does not depend on the machine's load; the plant then runs as fast as the chain
+  answers (real_time_factor paces only the stretches nothing is waited for). Needs every
+  tps_controller on ``trigger: odometry`` (``--lock-step`` / ``--real-time`` override it);
 * ``nodes``: mapping node name -> {``executable`` (a console script), ``params_file``
   (relative to the config root: the repository, or share/tps_lab on an install),
   ``namespace``, ``parameters`` (overrides of the params_file; nested mappings are
@@ -46,10 +52,14 @@ from . import criteria as _criteria
 
 CLOCK_SOURCE = 'sil_plant'
 BRIDGE = 'mavlink_bridge'
+CONTROLLER = 'tps_controller'
+COMPOSABLE = ('mocap_ingest', CONTROLLER, BRIDGE)   # tps_sim_bridge.compose
+COMPOSED_NAME = 'stack'
 _NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 _NS = re.compile(r'^(/[A-Za-z][A-Za-z0-9_]*)*$')
 _PARAM = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$')
-TOP_KEYS = {'name', 'description', 'vehicle', 'real_time_factor', 'nodes', 'mission', 'faults',
+TOP_KEYS = {'name', 'description', 'vehicle', 'real_time_factor', 'lock_step', 'lock_step_delay_s',
+            'compose', 'nodes', 'mission', 'faults',
             'record', 'report', 'pass_criteria', 'startup_timeout_s'}
 NODE_KEYS = {'executable', 'params_file', 'namespace', 'parameters', 'link'}
 
@@ -70,7 +80,8 @@ STEPS = {
     'disarm': {'timeout_s': ('pos', 60.0), 'auto_disarm_s': ('nonneg', 10.0)},
 }
 # parameters the builder sets from the scenario (a scenario may not set them itself)
-RULE_KEYS = {CLOCK_SOURCE: ('real_time_factor', 'mavlink.tcp_port', 'mavlink.udp_out', 'mocap.occlusions'),
+RULE_KEYS = {CLOCK_SOURCE: ('real_time_factor', 'mavlink.tcp_port', 'mavlink.udp_out', 'mocap.occlusions',
+                            'lock_step.enabled', 'lock_step.delay_s'),
              BRIDGE: ('connection.url', 'takeoff_altitude_m')}
 # fault type -> required keys (all numbers in sim seconds except body)
 FAULTS = {'mocap_dropout': ('body', 'start_s', 'duration_s')}
@@ -131,6 +142,9 @@ class Scenario:
     criteria: list
     startup_timeout_s: float = 60.0
     raw: dict = field(default_factory=dict, repr=False)
+    lock_step: bool = False
+    lock_step_delay_s: float = 0.010
+    compose: tuple = ()          # node names run in one tps_compose process
 
 
 def _fail(path, where, msg):
@@ -354,8 +368,15 @@ def load(path) -> Scenario:
         except ValueError as e:
             _fail(path, f'pass_criteria[{i}]', str(e))
     startup = _number(path, 'startup_timeout_s', raw.get('startup_timeout_s', 60.0), 'pos')
+    lock = raw.get('lock_step', False)
+    if not isinstance(lock, bool):
+        _fail(path, 'lock_step', f'must be true or false, got {lock!r}')
+    delay = _number(path, 'lock_step_delay_s', raw.get('lock_step_delay_s', 0.010), 'pos')
+    compose = raw.get('compose', [])
+    if not isinstance(compose, list) or not all(isinstance(c, str) for c in compose):
+        _fail(path, 'compose', f'must be a list of node names, got {compose!r}')
     scn = Scenario(path, name, raw.get('description', '') or '', vehicle, rtf, nodes, mission, faults,
-                   topics, storage, settle, b_true, crits, startup, raw)
+                   topics, storage, settle, b_true, crits, startup, raw, lock, delay, tuple(compose))
     _check_wiring(scn)
     return scn
 
@@ -379,6 +400,13 @@ def _check_wiring(scn: Scenario) -> None:
             if key in n.parameters:
                 _fail(path, f'nodes.{n.name}.parameters.{key}', 'set by the runner from the scenario '
                       '(real_time_factor, the takeoff step, faults, the MAVLink wiring); remove it')
+    by_name = {n.name: n for n in scn.nodes}
+    for i, c in enumerate(scn.compose):
+        if c not in by_name:
+            _fail(path, f'compose[{i}]', f'{c!r} is not a node of this scenario')
+        if by_name[c].executable not in COMPOSABLE:
+            _fail(path, f'compose[{i}]', f'{c} ({by_name[c].executable}) is not composable '
+                  f'(one of {", ".join(COMPOSABLE)})')
     if not bridges and any(s.kind in ('arm', 'takeoff', 'wait_heartbeat') for s in scn.mission):
         _fail(path, 'mission', 'arm/takeoff/wait_heartbeat need a mavlink_bridge node')
     takeoffs = {s.z for s in scn.mission if s.kind == 'takeoff'}
@@ -452,14 +480,53 @@ class NodeSpec:
         return [str(exe_path), '--ros-args', *self.ros_args(params_path)]
 
 
-def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = None) -> list:
-    """The processes to start, in order: a :class:`NodeSpec` per scenario node.
+@dataclass(frozen=True)
+class ComposedSpec:
+    """One ``tps_compose`` process holding several scenario nodes (``members``), each with
+    its own parameter file and namespace; the same interface as :class:`NodeSpec`."""
+
+    name: str
+    members: tuple
+    executable: str = 'tps_compose'
+    namespace: str = ''
+
+    @property
+    def parameters(self) -> dict:
+        return {f'{m.name}.{k}': v for m in self.members for k, v in m.parameters.items()}
+
+    @property
+    def changed(self) -> tuple:
+        return tuple(f'{m.name}.{k}' for m in self.members for k in m.changed)
+
+    def write_params(self, directory) -> list:
+        return [m.write_params(directory) for m in self.members]
+
+    def compose_args(self, params_paths) -> list:
+        args = []
+        for m, path in zip(self.members, params_paths):
+            args += ['--node', m.executable, str(path)] + ([m.namespace] if m.namespace else [])
+        return args
+
+    def argv(self, exe_path, params_paths) -> list:
+        if isinstance(params_paths, str):    # `tps_sitl check`: one placeholder for all
+            params_paths = [params_paths.replace(self.name, m.name) for m in self.members]
+        return [str(exe_path), *self.compose_args(params_paths)]
+
+
+def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = None,
+                lock_step: bool | None = None, compose: bool | None = None) -> list:
+    """The processes to start, in order: a :class:`NodeSpec` per scenario node, the nodes of
+    ``compose`` in one :class:`ComposedSpec` (where the first of them stood).
 
     ``base_dir``: the config root params_file is relative to; ``udp_ports``: plant node name
-    -> a free UDP port; ``speed`` overrides real_time_factor.
+    -> a free UDP port; ``speed`` overrides real_time_factor, ``lock_step`` the scenario's
+    lock_step, ``compose`` True composes every composable node (False: none).
     """
     base_dir = Path(base_dir)
     rtf = float(speed) if speed is not None else scn.real_time_factor
+    lock = scn.lock_step if lock_step is None else bool(lock_step)
+    composed = (scn.compose if compose is None else
+                tuple(n.name for n in scn.nodes if n.executable in COMPOSABLE) if compose else ())
     plants = plant_names(scn)
     takeoff = next((s.z for s in scn.mission if s.kind == 'takeoff'), None)
     specs = []
@@ -482,16 +549,26 @@ def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = 
             occl = [f'{f.body} {f.start_s!r} {f.end_s!r}' for f in scn.faults if f.kind == 'mocap_dropout']
             if occl:
                 params['mocap.occlusions'] = occl
+            if lock:
+                params.update({'lock_step.enabled': True, 'lock_step.delay_s': scn.lock_step_delay_s})
         else:
             params['use_sim_time'] = True
         if n.executable == BRIDGE:
             params['connection.url'] = f'udpin:127.0.0.1:{udp_ports[n.link or plants[0]]}'
             if takeoff is not None:
                 params['takeoff_altitude_m'] = takeoff
+        if lock and n.executable == CONTROLLER and params.get('trigger', 'odometry') != 'odometry':
+            raise ScenarioError(f"{scn.path}: nodes.{n.name}: lock_step needs trigger: odometry (the "
+                                f"plant waits for the setpoint of each frame), not {params['trigger']!r}")
         from_file = set(read_params_file(base_dir / n.params_file, where)) if n.params_file else set()
         changed = tuple(k for k in params if k not in from_file or k in n.parameters
                         or k in RULE_KEYS.get(n.executable, ()) or k == 'use_sim_time')
         specs.append(NodeSpec(n.name, n.executable, n.namespace, params, changed))
+    if composed:
+        members = tuple(s for s in specs if s.name in composed)
+        first = specs.index(members[0])
+        specs = [s for s in specs if s.name not in composed]
+        specs.insert(first, ComposedSpec(COMPOSED_NAME, members))
     return specs
 
 
