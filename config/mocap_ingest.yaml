@@ -33,7 +33,7 @@
     angular_jerk_psd: 1000.0
     diagnostics_period_s: 1.0
     tracking_lost_period_s: 1.0
-    unknown_scan_period_s: 1.0
+    unknown_scan_period_s: 5.0         # a ROS graph query: ~1 ms of CPU each
     reconnect_period_s: 1.0
     qualisys:
       host: 127.0.0.1

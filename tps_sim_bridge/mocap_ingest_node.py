@@ -75,7 +75,7 @@ _DOUBLES = [
     ('angular_jerk_psd', 1000.0, 'filter: angular white-jerk PSD (rad^2/s^5)', (0.0, 1e9)),
     ('diagnostics_period_s', 1.0, 'diagnostics publication period (s)', (0.0, 3600.0)),
     ('tracking_lost_period_s', 1.0, 'tracking_lost re-publication period (s)', (0.0, 3600.0)),
-    ('unknown_scan_period_s', 1.0, 'topic source: period of the scan for pose topics of '
+    ('unknown_scan_period_s', 5.0, 'topic source: period of the scan for pose topics of '
      'bodies not in bodies (s)', (0.0, 3600.0)),
     ('reconnect_period_s', 1.0, 'qualisys/libmotioncapture: retry period (s)', (0.0, 3600.0)),
 ]

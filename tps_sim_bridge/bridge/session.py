@@ -116,9 +116,6 @@ class Session:
             self._reported[key] = value
             self.events.append(("state", key, value))
 
-    def boot_ms(self) -> int:
-        return int(self.wall_clock() * 1000) & 0xFFFFFFFF
-
     @property
     def target(self) -> dict:
         return {"target_system": self.cfg.target_system, "target_component": self.cfg.target_component}
@@ -296,7 +293,11 @@ class Session:
     def _put_hold(self, wall: float) -> None:
         h = self.hold
         x, y, z = h.position_ned
-        self._send("set_position_target_local_ned", time_boot_ms=self.boot_ms(), **self.target,
+        # time_boot_ms: the stamp (ms) of the mocap sample held at, as for every target the
+        # bridge sends (ArduPilot ignores it; the SIL plant's lock-step reads it)
+        stamp = self.inputs.last_mocap_t
+        self._send("set_position_target_local_ned",
+                   time_boot_ms=int(math.floor(stamp * 1000.0 + 0.5)) & 0xFFFFFFFF, **self.target,
                    coordinate_frame=h.coordinate_frame, type_mask=h.type_mask, x=x, y=y, z=z,
                    vx=0, vy=0, vz=0, afx=0, afy=0, afz=0, yaw=h.yaw_ned, yaw_rate=0)
         self.counts["holds_sent"] += 1
