@@ -23,25 +23,31 @@ def ms(t):
 
 
 # -- the bookkeeping ------------------------------------------------------------------------
+def out(ls, *stamps):
+    """Frames whose every body went out (the vehicle's sample first)."""
+    for t in stamps:
+        ls.sample_out(t)
+        ls.published(t)
+
+
 def test_free_until_the_chain_first_answers_then_bounded_by_the_oldest_frame():
     ls = LockStep(CFG)
-    ls.published(1.000)
-    ls.published(1.005)
+    out(ls, 1.000, 1.005)
     assert ls.limit() == math.inf                 # nothing answered yet: the nodes are starting
     ls.navigation(1_000_000)                      # external nav of the first frame (us)
     assert ls.active and not ls.engaged
     assert ls.limit() == pytest.approx(1.005 + CFG.lead_s)
     assert ls.setpoint(ms(1.005), now=1.008) == pytest.approx(1.015)   # held until capture + delay
     assert ls.engaged and ls.limit() == math.inf  # everything published is answered
-    ls.published(1.010)
+    out(ls, 1.010)
     assert ls.limit() == pytest.approx(1.020)     # engaged: capture + delay of the oldest open frame
 
 
 def test_engaged_navigation_does_not_answer_a_frame_its_setpoint_is_awaited_for():
     ls = LockStep(CFG)
-    ls.published(2.000)
+    out(ls, 2.000)
     ls.setpoint(ms(2.000), now=2.006)
-    ls.published(2.005)
+    out(ls, 2.005)
     ls.navigation(2_005_000)                      # extnav of 2.005 arrives before its setpoint
     assert ls.limit() == pytest.approx(2.015)     # still waits for the setpoint
     assert ls.counts["nav"] == 1
@@ -50,7 +56,7 @@ def test_engaged_navigation_does_not_answer_a_frame_its_setpoint_is_awaited_for(
 def test_a_later_answer_resolves_skipped_frames_and_late_setpoints_are_counted():
     ls = LockStep(CFG)
     for k in range(4):
-        ls.published(3.0 + 0.005 * k)
+        out(ls, 3.0 + 0.005 * k)
     assert ls.setpoint(ms(3.010), now=3.030) == pytest.approx(3.020)   # applies at once (late)
     assert list(ls.pending) == [pytest.approx(3.015)]
     assert ls.counts["late"] == 1
@@ -59,16 +65,27 @@ def test_a_later_answer_resolves_skipped_frames_and_late_setpoints_are_counted()
 
 def test_give_up_frees_the_plant_until_the_next_answer():
     ls = LockStep(CFG)
-    ls.published(4.0)
+    out(ls, 4.0)
     ls.setpoint(ms(4.0), now=4.0)
-    ls.published(4.005)
+    out(ls, 4.005)
     assert ls.limit() == pytest.approx(4.015)
     ls.give_up()
     assert ls.limit() == math.inf and ls.counts["timeouts"] == 1
-    ls.published(4.010)
+    out(ls, 4.010)
     assert ls.limit() == math.inf                 # not active again until something answers
     ls.setpoint(ms(4.010), now=4.02)
     assert ls.active and ls.engaged
+
+
+def test_an_answer_naming_a_frame_whose_other_bodies_are_still_out_counts():
+    """The external nav of a frame can come back before the plant handed out the frame's
+    load sample (the plant waits at its limit between the two): it still answers."""
+    ls = LockStep(CFG)
+    out(ls, 5.000)
+    ls.navigation(5_000_000)
+    ls.sample_out(5.005)                          # vehicle out, load not yet
+    ls.navigation(5_005_000)
+    assert ls.counts["nav"] == 2 and not ls.pending
 
 
 @pytest.mark.parametrize("field, value", [("delay_s", 0.0), ("lead_s", -1.0), ("timeout_s", math.nan)])

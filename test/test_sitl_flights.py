@@ -7,20 +7,22 @@ test stays near a minute of wall time: 25 s of trajectory, metrics after 15 s (t
 in-process figures are over [30, 40] s; these laws settle within ~5 s, see
 test_core_quadrotor / test_core_slung_load).
 
-They fly at the scenario's real-time factor (TPS_SITL_TEST_SPEED overrides), 0.5: at 1 the
-slung load's setpoints arrive at ~150 of 200 Hz with 0.1 s p99 latency on this 2-core
-machine (at 0.5: 199 Hz, 14 ms), and a quadrotor flight now and then sees a 0.3-0.5 s
-odometry stall, after which the controller holds instead of tracking; at 2 the five
-processes saturate the machine and a descheduled mocap_ingest starves the failsafe ladder.
+The shipped scenarios fly lock-step (tps_sim_bridge/lockstep.py): the plant applies the
+setpoint of each mocap frame at capture + lock_step_delay_s (10 ms) and waits for it, so the
+transport is that fixed delay whatever the machine does -- and every flight here runs beside
+a busy loop that takes one of the two cores for the whole flight (``cpu_hog``): pass/fail
+must not depend on how busy the machine is.
 
 Tolerances against the in-process simulation (README "Results"): the SITL loop adds what the
 in-process one leaves out -- ArduCopter's attitude and rate loops between the force/rate
 command and the motors (the thesis assumes the attitude follows instantly at the force
-level), MAVLink and DDS transport (5-20 ms median), the mocap's 5 ms latency, 0.5 mm / 2 mrad
-noise and the velocity filter; see ``_tolerance``.
+level), the 10 ms capture-to-setpoint delay, the 0.5 mm / 2 mrad mocap noise and the velocity
+filter; see ``_tolerance``.
 """
 import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +37,8 @@ pytestmark = pytest.mark.ros
 SCENARIOS = REPO / 'config' / 'scenarios'
 SPEED = os.environ.get('TPS_SITL_TEST_SPEED')   # real-time factor override; default: the scenario's
 
+# the capture -> setpoint delay of the lock-step scenarios (their lock_step_delay_s, default)
+LOCK_STEP_DELAY_S = 0.010
 # in-process figures (README "Results", tested in test_closed_loop*/test_core_*)
 INPROCESS_RMS_M = {'force': 0.047e-3, 'thrust_rates': 3.77e-3}   # torque level / rate level
 B_TRUE = 0.2
@@ -55,7 +59,16 @@ def _short(tmp_path, name, fly_s=25.0, settle_s=15.0, extra=None):
     return p
 
 
-def _fly(tmp_path, ros_env, console_script, scenario, timeout=240):
+@pytest.fixture(autouse=True)
+def cpu_hog():
+    """A busy loop taking one core for the whole test (ended with the test)."""
+    hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'], stdin=subprocess.DEVNULL)
+    yield hog
+    hog.kill()
+    hog.wait()
+
+
+def _fly(tmp_path, ros_env, console_script, scenario, timeout=300):
     out = tmp_path / 'out'
     speed = ['--speed', SPEED] if SPEED else []
     p = Proc([console_script('tps_sitl'), 'run', str(scenario), '--out', str(out), *speed,
@@ -65,6 +78,10 @@ def _fly(tmp_path, ros_env, console_script, scenario, timeout=240):
     result = json.loads((out / 'result.json').read_text())
     summary_path = out / 'report' / 'summary.json'
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    # it flew lock-step: the setpoints were in step, a wait gave up only where the stream ends
+    # (landing, disarm) -- the plant never ran on without the chain mid-flight
+    ls = result['run']['lock_step']
+    assert ls and ls['setpoints'] > 0.4 * ls['frames'] and ls['timeouts'] <= 3 and ls['late'] <= 20, ls
     return r, result, summary, out
 
 
@@ -78,15 +95,15 @@ def _tolerance(level):
     force: the thrust direction follows ArduCopter's attitude loop, a first-order lag of
     1/ATC_ANG_P (inner.ang_p of the plant YAML, 4.5 -> 0.22 s); on a circle of radius R and
     rate w the vehicle then trails by about R w / ATC_ANG_P (0.14 m) -- plus 1 cm.
-    thrust_rates: no attitude loop; the transport and mocap delays (~15 ms measured median
-    setpoint latency + 5 ms mocap) at the circle's speed R w: R w 0.025 s (16 mm).
+    thrust_rates: no attitude loop; the lock-step's capture-to-setpoint delay (10 ms) and the
+    emulated autopilot's 2.5 ms tick at the circle's speed R w: R w 0.0125 s (8 mm).
     """
     plant = yaml.safe_load((REPO / 'config' / 'sil_plant_quadrotor.yaml').read_text())['/**']['ros__parameters']
     traj = yaml.safe_load((REPO / 'config' / 'controller_quadrotor.yaml').read_text())['/**']['ros__parameters']['trajectory']
     speed = traj['radius'] * 2 * np.pi / traj['period']
     if level == 'force':
         return speed / plant['inner.ang_p'][0] + 0.01
-    return speed * 0.025
+    return speed * (LOCK_STEP_DELAY_S + 0.0025)
 
 
 @pytest.mark.parametrize('level', ['force', 'thrust_rates'])
@@ -133,13 +150,11 @@ def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):
     return log.rms_position_error(settle_s, fly_s), float(log.b_hat[-1])
 
 
-# SITL adds a transport delay to that in-process loop: the mocap's 5 ms, DDS, the controller's
-# sample hold, MAVLink and the plant's tick. The load trails on the circle, and in process the
-# RMS grows by 2.5 mm per ms of command delay (113 / 137 / 162 / 189 / 217 mm at 0 / 10 / 20 /
-# 30 / 40 ms). Seven SITL runs gave 150-199 mm (15-35 ms) and an eighth failed the scenario's
-# former 0.2 m criterion: the band is [0, 40] ms of delay, 20 mm either side.
-FIG_2_10_SITL_DELAY_S = 0.04
-FIG_2_10_SITL_MARGIN_M = 0.02
+# SITL adds the lock-step's capture-to-setpoint delay to that in-process loop (in process the
+# RMS grows by 2.5 mm per ms of command delay: 113 / 137 / 162 mm at 0 / 10 / 20 ms), so the
+# reference is the in-process flight with that delay; what is left are the emulated
+# ArduCopter's thrust mapping and its tick: 15 mm either side.
+FIG_2_10_SITL_MARGIN_M = 0.015
 
 
 def test_slung_load_circle_fig_2_10(tmp_path, ros_env, console_script):
@@ -150,14 +165,14 @@ def test_slung_load_circle_fig_2_10(tmp_path, ros_env, console_script):
     assert r.returncode == 0, _explain(r, result)
     v = s['vehicles']['/uav1']
     tr, es = v['tracking_error'], v['estimator']
-    rms_ip, b_ip = _inprocess_fig_2_10(fly_s, settle_s)
-    rms_late, _ = _inprocess_fig_2_10(fly_s, settle_s, FIG_2_10_SITL_DELAY_S)
+    rms_0, _ = _inprocess_fig_2_10(fly_s, settle_s)
+    rms_ip, b_ip = _inprocess_fig_2_10(fly_s, settle_s, LOCK_STEP_DELAY_S)
     print(f'SITL Fig 2.10: load RMS {1e3 * tr["rms_m"]:.1f} mm (in process, same inner loop and mocap: '
-          f'{1e3 * rms_ip:.1f} mm, {1e3 * rms_late:.1f} mm with {1e3 * FIG_2_10_SITL_DELAY_S:.0f} ms '
-          f'transport delay; thesis loop: 4.9 mm), b_hat {es["final_b_hat"]} (in process {b_ip:.3f}, '
-          f'true {B_TRUE}), cable std {v["cable_angles"]["std_max_deg"]:.1f} deg')
+          f'{1e3 * rms_ip:.1f} mm with the {1e3 * LOCK_STEP_DELAY_S:.0f} ms lock-step delay, '
+          f'{1e3 * rms_0:.1f} mm without; thesis loop: 4.9 mm), b_hat {es["final_b_hat"]} (in process '
+          f'{b_ip:.3f}, true {B_TRUE}), cable std {v["cable_angles"]["std_max_deg"]:.1f} deg')
     assert tr['tracked_body'] == '/load' and tr['samples'] > 1000
-    assert rms_ip - FIG_2_10_SITL_MARGIN_M < tr['rms_m'] < rms_late + FIG_2_10_SITL_MARGIN_M
+    assert abs(tr['rms_m'] - rms_ip) < FIG_2_10_SITL_MARGIN_M
     # b_hat also absorbs the bridge's thrust-model mismatch with the plant: 0.05 N
     assert abs(es['final_b_hat'][0] - B_TRUE) < 0.05
     assert result['mission']['completed'] and result['mission']['disarmed']

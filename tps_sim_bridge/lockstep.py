@@ -19,7 +19,8 @@ ArduPilot's JSON interface do between simulator and autopilot:
 * the node waits at most ``timeout_s`` of wall time for an answer; then it calls
   :meth:`give_up` (counted), which suspends lock-step until the next answer arrives, so a
   chain that stopped answering costs one wait, not one per frame. Before the first answer
-  (the nodes are still starting) the plant is free.
+  (the nodes are still starting) the plant is free. The node never runs the plant faster
+  than its real_time_factor either, so a released wait does not hand out a burst of frames.
 
 Stamps are float sim seconds; tags compare as whole ms / us of them.
 """
@@ -62,10 +63,14 @@ class LockStep:
         self.last_setpoint = self.last_navigation = math.nan   # frame stamps last answered
 
     # -- what the plant publishes --------------------------------------------------------
-    def published(self, stamp: float) -> None:
-        """A frame (all bodies) went out, captured at ``stamp``."""
-        self.pending.append(stamp)
+    def sample_out(self, stamp: float) -> None:
+        """The vehicle's sample of the frame captured at ``stamp`` went out: answers may name it
+        (its other bodies may follow a step later, or not at all)."""
         self.recent.append((_ms(stamp), stamp))
+
+    def published(self, stamp: float) -> None:
+        """Every body of the frame captured at ``stamp`` went out: it is expected."""
+        self.pending.append(stamp)
         self.counts["frames"] += 1
 
     # -- what comes back ------------------------------------------------------------------

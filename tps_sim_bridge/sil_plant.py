@@ -205,6 +205,8 @@ class SilPlant:
             for s in due:
                 if s.body == name:
                     self._out_wall[int(math.floor(s.stamp * 1000.0 + 0.5)) & 0xFFFFFFFF] = wall
+                    if self.lockstep is not None:
+                        self.lockstep.sample_out(s.stamp)
             if len(self._out_wall) > 400:        # answered ones are popped; drop the unanswered
                 for k in list(self._out_wall)[:200]:
                     del self._out_wall[k]

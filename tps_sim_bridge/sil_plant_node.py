@@ -351,9 +351,10 @@ def make_node_class():
 
 
 def _run(node, executor, signals) -> int:
-    """The physics loop. Paced against the wall clock at real_time_factor; under lock-step it
-    runs as fast as the node chain answers (tps_sim_bridge.lockstep) and is paced only while
-    nothing is waited for. ROS callbacks run in the pacing waits and every 20 ms."""
+    """The physics loop, never faster than real_time_factor (0: as fast as it can); under
+    lock-step it also waits for the node chain's answers (tps_sim_bridge.lockstep), and after
+    a wait paces on from there (no catching up: a burst of frames would overrun best-effort
+    readers). ROS callbacks run in the pacing waits and every 20 ms."""
     plant, rtf = node.plant, node.p['real_time_factor']
     ls = plant.lockstep
     print(f'{NODE_NAME}: MAVLink TCP {node.p["mavlink.tcp_host"]}:{plant.link.tcp_port} '
@@ -372,13 +373,11 @@ def _run(node, executor, signals) -> int:
             samples, truths = plant.step()
             node.publish(samples, truths)
             now = time.monotonic()
-            if rtf > 0.0 and plant.lock_limit() == math.inf:
+            if rtf > 0.0:                 # the pace ceiling, with or without lock-step
                 ahead = (plant.t - pace_sim) / rtf - (now - pace_wall)
                 if ahead > 0.002:
                     _sleep_spinning(executor, ahead)
                     now = time.monotonic()
-            elif rtf > 0.0:
-                pace_wall, pace_sim = now, plant.t
             if now >= next_spin:
                 executor.spin_once(timeout_sec=0.0)
                 next_spin = now + 0.02

@@ -5,7 +5,12 @@
 #   tps_sitl run config/scenarios/load_circle.yaml
 description: 2.5.7 load circle, saturated law
 vehicle: uav1
-real_time_factor: 0.5   # two mocap bodies: see slung_load_circle.yaml
+# lock-step (tps_sim_bridge/lockstep.py): the plant applies the setpoint of each mocap frame at
+# capture + 10 ms and waits for it, so the result does not depend on the machine's load: it
+# runs at real_time_factor when the nodes keep up, slower when they do not. `tps_sitl run ...
+# --real-time` flies it paced by the wall clock alone (for latency and jitter figures).
+real_time_factor: 1.0
+lock_step: true
 nodes:
   plant:
     executable: sil_plant
@@ -22,9 +27,8 @@ nodes:
     executable: mocap_ingest
     params_file: config/mocap_ingest.yaml
     parameters:
-      # SIL on a shared machine: a descheduled process looks like a mocap outage in sim time
-      # (the plant is paced by the wall clock); these timeouts are 3x config/'s. On hardware
-      # keep config/'s values.
+      # 3x config/'s: in a --real-time run a descheduled process looks like a mocap outage in
+      # sim time (lock-step keeps the plant within 50 ms of the chain). On hardware keep config/'s.
       stale_timeout_s: 0.3
       bodies: [uav1, load]
       output_namespaces: [uav1, load]
@@ -33,7 +37,7 @@ nodes:
     params_file: config/controller_slung_load_saturated.yaml
     namespace: /uav1
     parameters:
-      odom_timeout_s: 0.3              # SIL on a shared machine, as stale_timeout_s above
+      odom_timeout_s: 0.3              # 3x config/'s, as stale_timeout_s above
       max_future_s: 0.1
   bridge:
     executable: mavlink_bridge
@@ -44,8 +48,8 @@ nodes:
       extnav.message: both
       thrust.max_thrust_n: 28.29
       poll_rate_hz: 100.0              # incoming MAVLink: telemetry and ACKs
-      failsafe.mocap_timeout_s: 1.0    # SIL on a shared machine (config/: 0.5)
-      failsafe.link_timeout_s: 5.0     # HEARTBEAT is 1 Hz of sim time: 2 s of wall at 0.5 (config/: 2)
+      failsafe.mocap_timeout_s: 1.0    # 2x config/'s, as stale_timeout_s above
+      failsafe.link_timeout_s: 5.0     # HEARTBEAT is 1 Hz of sim time: 5 s of wall at a lock-step pace of 0.2 (config/: 2)
       setpoint_max_age_s: 0.3
 mission:
   - {step: wait_heartbeat, timeout_s: 60}

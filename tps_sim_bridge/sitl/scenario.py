@@ -12,9 +12,9 @@ and the launch file (launch/sitl.launch.py) both build their node list with
 * ``lock_step`` (bool, default false) and ``lock_step_delay_s`` (default 0.01): every
   ``sil_plant`` waits for the setpoint of each mocap frame and applies it at capture +
   delay (tps_sim_bridge.lockstep), so the nodes' own delays become that fixed delay and the
-  flight does not depend on the machine's load; the plant then runs as fast as the chain
-  answers (real_time_factor paces only the stretches nothing is waited for). Needs every
-  tps_controller on ``trigger: odometry`` (``--lock-step`` / ``--real-time`` override it);
+  flight does not depend on the machine's load: the plant runs at real_time_factor when the
+  chain keeps up and slower when it does not. Needs every tps_controller on ``trigger:
+  odometry`` (``--lock-step`` / ``--real-time`` override it);
 * ``nodes``: mapping node name -> {``executable`` (a console script), ``params_file``
   (relative to the config root: the repository, or share/tps_lab on an install),
   ``namespace``, ``parameters`` (overrides of the params_file; nested mappings are
