@@ -49,7 +49,8 @@ def run(names, stacks: int, extra: list) -> None:
             cpu = ", ".join(f"{k} {v:g}" for k, v in (run_.get("cpu_pct") or {}).items())
             ls = run_.get("lock_step")
             print(f"{name} [{i + 1}/{stacks}]: {'PASS' if res['passed'] else 'FAIL'}, rtf "
-                  f"{run_.get('achieved_rtf') or float('nan'):.2f}, setpoints {sp.get('rate_hz', float('nan')):.1f} Hz"
+                  f"{run_.get('achieved_rtf') or float('nan'):.2f}, setpoints {sp.get('tracking_rate_hz', float('nan')):.1f} Hz "
+                  f"while tracking"
                   + (f", latency median {lat['median_ms']:.2f} ms p99 {lat['p99_ms']:.2f} ms max {lat['max_ms']:.2f} ms"
                      if lat else "")
                   + (f", RMS {1e3 * tr['rms_m']:.1f} mm" if tr.get("rms_m") is not None else "")

@@ -2,6 +2,8 @@
 emulated autopilot on the thesis quadrotor model (in process, no sockets)."""
 import math
 
+from hypothesis import given, settings, strategies as st
+
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -129,3 +131,27 @@ def test_first_order_attitude_model_2_5_26():
         errs.append(np.linalg.norm(rdot - model) / max(np.linalg.norm(model), 1e-3))
     assert max(errs) < 0.1, errs
     assert np.linalg.norm(rs[-1] - R_d[:, 2]) < 0.05
+
+
+@given(st.lists(st.floats(-30, 30), min_size=3, max_size=3), st.floats(-math.pi, math.pi),
+       st.floats(0.1, 1.2))
+@settings(max_examples=300, deadline=None)
+def test_attitude_from_accel_points_thrust_along_the_tilt_limited_demand(a, yaw, angle_max):
+    from tps_sim_bridge.autopilot.pos_control import attitude_from_accel
+    R, tilt = attitude_from_accel(np.array(a), yaw, angle_max, 9.81)
+    assert np.allclose(R.T @ R, np.eye(3), atol=1e-12) and np.linalg.det(R) > 0
+    f = np.array(a) + (0, 0, 9.81)
+    f[2] = max(f[2], 0.981)
+    h = math.hypot(f[0], f[1])
+    if h <= f[2] * math.tan(angle_max):            # within the limit: exactly along the demand
+        np.testing.assert_allclose(R[:, 2], f / np.linalg.norm(f), atol=1e-12)
+    else:                                           # tilted back to angle_max, same direction
+        assert tilt == pytest.approx(angle_max, abs=1e-9)
+        assert R[0, 2] * f[1] - R[1, 2] * f[0] == pytest.approx(0.0, abs=1e-9)
+    assert tilt == pytest.approx(math.acos(R[2, 2]), abs=1e-12) and tilt <= angle_max + 1e-9
+    # heading (ArduPilot's construction): body y is perpendicular to the yaw direction, and
+    # body x is the yaw direction projected onto the plane normal to the thrust
+    x_c = np.array((math.cos(yaw), math.sin(yaw), 0.0))
+    assert R[:, 1] @ x_c == pytest.approx(0.0, abs=1e-12)
+    proj = x_c - (x_c @ R[:, 2]) * R[:, 2]
+    np.testing.assert_allclose(R[:, 0], proj / np.linalg.norm(proj), atol=1e-12)

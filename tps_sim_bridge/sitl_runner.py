@@ -46,6 +46,7 @@ EXIT_PASS, EXIT_FAIL, EXIT_BAD, EXIT_NODE_DIED, EXIT_INTERRUPTED = 0, 1, 2, 3, 1
 MARKER = '.tps_sitl_run'
 CALL_TIMEOUT_S = 30.0        # wall: an unanswered service call fails the step
 STALL_S = 15.0               # wall: /clock not advancing this long fails the run
+OBSERVER_NICE = 10           # runner and recorder
 
 
 def parse_args(argv):
@@ -334,12 +335,14 @@ def run(args) -> int:
         runner = make_runner_node(ctx, scn.vehicle)
         ex = make_executor(context=ctx)
         ex.add_node(runner.node)
+        # the recorder (and this runner) observe: niced, they give way to the loop on a full machine
         sup.start('bag_record', [recorder, '-o', str(out / 'bag'), '--storage', scn.record_storage,
-                                 '--use-sim-time', *scn.record_topics])
+                                 '--use-sim-time', *scn.record_topics], nice=OBSERVER_NICE)
         for s in specs:
             child = sup.start(s.name, s.argv(exes[s.name], s.write_params(out / 'params')))
             print(f'tps_sitl {scn.name}: started {s.name} ({s.executable}) pid {child.pid}',
                   file=sys.stderr, flush=True)
+        os.nice(OBSERVER_NICE)   # the nodes started at the shell's niceness: we are below them
         cpu0, cpu_wall0 = sup.cpu_seconds(), time.monotonic()
         code, death = _fly(scn, sup, runner, ex, sig, wall0, mis, progress)
         cpu1, cpu_wall = sup.cpu_seconds(), time.monotonic() - cpu_wall0

@@ -34,8 +34,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tps_control import rot3
+
 from tps_control.errors import finite_vector, positive
-from tps_control.geometry import cross, heading, wrap_angle
+from tps_control.geometry import wrap_angle
 from tps_control.quadrotor import IRIS_INERTIA
 
 _E3 = np.array((0.0, 0.0, 1.0))
@@ -121,40 +123,60 @@ class AttitudeRateController:
         self.reset()
 
     def reset(self) -> None:
-        self.integral = np.zeros(3)
-        self._last_error: np.ndarray | None = None
+        self.integral = (0.0, 0.0, 0.0)
+        self._last_error: tuple | None = None
         self.rate_demand = np.zeros(3)
+        p = self.params
+        # plain floats for the 400 Hz loop (numpy's per-call overhead on 3-vectors dominated)
+        self._J = rot3.from_array(p.inertia)
+        self._k = tuple(tuple(float(x) for x in v) for v in (p.ang_p, p.rate_p, p.rate_i, p.rate_d,
+                                                                  p.rate_max, p.torque_max))
 
     def rate_from_attitude(self, R: np.ndarray, R_d: np.ndarray, omega_ff: np.ndarray) -> np.ndarray:
         """Body-rate demand (rad/s, FLU) for the attitude target R_d with the target-frame
         feed-forward rate omega_ff, before the rate limit."""
+        return np.array(self._rate_from_attitude(rot3.from_array(R), rot3.from_array(R_d),
+                                                 tuple(float(c) for c in omega_ff)))
+
+    def _rate_from_attitude(self, R, R_d, omega_ff) -> tuple:
         prm = self.params
-        ff = R.T @ (R_d @ omega_ff)
+        ff = rot3.apply_t(R, rot3.apply(R_d, omega_ff))
         if prm.attitude_model == "first_order":
-            r, r_d = R[:, 2], R_d[:, 2]
-            w_world = prm.k_theta_bar * cross(r, r_d)
-            yaw_err = wrap_angle(heading(R_d) - heading(R))
-            return R.T @ w_world + np.array((0.0, 0.0, prm.ang_p[2] * yaw_err)) + ff
-        return prm.ang_p * log_so3(R.T @ R_d) + ff
+            r = (R[0][2], R[1][2], R[2][2])
+            r_d = (R_d[0][2], R_d[1][2], R_d[2][2])
+            k = prm.k_theta_bar
+            w_world = (k * (r[1] * r_d[2] - r[2] * r_d[1]), k * (r[2] * r_d[0] - r[0] * r_d[2]),
+                       k * (r[0] * r_d[1] - r[1] * r_d[0]))
+            yaw_err = wrap_angle(math.atan2(R_d[1][0], R_d[0][0]) - math.atan2(R[1][0], R[0][0]))
+            wb = rot3.apply_t(R, w_world)
+            return (wb[0] + ff[0], wb[1] + ff[1], wb[2] + self._k[0][2] * yaw_err + ff[2])
+        e = rot3.log(rot3.mul_t(R, R_d))
+        return tuple(kp * x + f for kp, x, f in zip(self._k[0], e, ff))
 
     def update(self, dt: float, R: np.ndarray, omega: np.ndarray, *, R_d: np.ndarray | None = None,
                omega_d: np.ndarray | None = None, integrate: bool = True) -> np.ndarray:
         """Torque for an attitude target (R_d, omega_d = feed-forward) or, with R_d None, a
         body-rate target omega_d. ``integrate`` False freezes the integrator (on the ground)."""
-        prm = self.params
-        w_ff = np.zeros(3) if omega_d is None else np.asarray(omega_d, dtype=float)
-        w_d = w_ff if R_d is None else self.rate_from_attitude(R, R_d, w_ff)
-        w_d = np.clip(w_d, -prm.rate_max, prm.rate_max)
-        self.rate_demand = w_d
-        err = w_d - omega
+        _, rate_p, rate_i, rate_d, rate_max, torque_max = self._k
+        w_ff = (0.0, 0.0, 0.0) if omega_d is None else tuple(float(c) for c in omega_d)
+        Rf = rot3.from_array(R)
+        w_d = w_ff if R_d is None else self._rate_from_attitude(Rf, rot3.from_array(R_d), w_ff)
+        w_d = tuple(min(max(w, -m), m) for w, m in zip(w_d, rate_max))
+        self.rate_demand = np.array(w_d)
+        w = tuple(float(c) for c in omega)
+        err = tuple(a - b for a, b in zip(w_d, w))
+        imax = self.params.rate_imax
         if integrate:
-            self.integral = np.clip(self.integral + prm.rate_i * err * dt, -prm.rate_imax, prm.rate_imax)
-        d = np.zeros(3) if self._last_error is None or dt <= 0 else (err - self._last_error) / dt
+            self.integral = tuple(min(max(i + ki * e * dt, -imax), imax)
+                                  for i, ki, e in zip(self.integral, rate_i, err))
+        last = self._last_error
+        d = (0.0, 0.0, 0.0) if last is None or dt <= 0 else tuple((e - l) / dt for e, l in zip(err, last))
         self._last_error = err
-        alpha = prm.rate_p * err + self.integral + prm.rate_d * d
-        J = prm.inertia
-        tau = J @ alpha + cross(omega, J @ omega)
-        return np.clip(tau, -prm.torque_max, prm.torque_max)
+        alpha = tuple(kp * e + i + kd * dd for kp, e, i, kd, dd in zip(rate_p, err, self.integral, rate_d, d))
+        Ja, Jw = rot3.apply(self._J, alpha), rot3.apply(self._J, w)
+        tau = (Ja[0] + w[1] * Jw[2] - w[2] * Jw[1], Ja[1] + w[2] * Jw[0] - w[0] * Jw[2],
+               Ja[2] + w[0] * Jw[1] - w[1] * Jw[0])                      # J alpha + omega x J omega
+        return np.array([min(max(t, -m), m) for t, m in zip(tau, torque_max)])
 
 
 @dataclass(frozen=True)

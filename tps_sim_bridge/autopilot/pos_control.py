@@ -46,20 +46,22 @@ class PosControlParams:
 def attitude_from_accel(a_cmd: np.ndarray, yaw: float, angle_max: float,
                         gravity: float) -> tuple[np.ndarray, float]:
     """Body-to-world R_d whose z axis points along a_cmd + g e3 (tilt <= angle_max) with
-    heading yaw, and the tilt angle of that thrust vector."""
-    f = np.asarray(a_cmd, dtype=float) + gravity * _E3
-    f[2] = max(f[2], 0.1 * gravity)
-    h = math.hypot(f[0], f[1])
-    if h > f[2] * math.tan(angle_max):
-        s = f[2] * math.tan(angle_max) / h
-        f[0] *= s
-        f[1] *= s
-    z = f / np.linalg.norm(f)
-    x_c = np.array((math.cos(yaw), math.sin(yaw), 0.0))
-    y = np.cross(z, x_c)
-    y /= np.linalg.norm(y)
-    x = np.cross(y, z)
-    return np.column_stack((x, y, z)), math.acos(min(1.0, z[2]))
+    heading yaw, and the tilt angle of that thrust vector. (Plain floats inside: this runs
+    at the autopilot's 400 Hz in every position-controlled mode.)"""
+    fx, fy, fz = (float(c) for c in a_cmd)
+    fz = max(fz + gravity, 0.1 * gravity)
+    h = math.hypot(fx, fy)
+    lim = fz * math.tan(angle_max)
+    if h > lim:
+        fx, fy = fx * lim / h, fy * lim / h
+    n = math.sqrt(fx * fx + fy * fy + fz * fz)
+    zx, zy, zz = fx / n, fy / n, fz / n
+    cx, cy = math.cos(yaw), math.sin(yaw)
+    yx, yy, yz = -zz * cy, zz * cx, zx * cy - zy * cx        # z x (cos yaw, sin yaw, 0)
+    k = 1.0 / math.sqrt(yx * yx + yy * yy + yz * yz)
+    yx, yy, yz = k * yx, k * yy, k * yz
+    xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx    # y x z
+    return np.array(((xx, yx, zx), (xy, yy, zy), (xz, yz, zz))), math.acos(min(1.0, zz))
 
 
 class PosControl:

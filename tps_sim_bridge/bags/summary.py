@@ -245,9 +245,13 @@ def summarize(fl: Flight, settle_time: float = 5.0, b_true=None, sync_threshold:
         if sp is not None:
             lat = metrics.latency(sp.log, sp.stamp)
             mismatch = abs(lat["median_s"]) > CLOCK_MISMATCH_S
-            stamp_rate = metrics.rate(np.unique(sp.stamp))["rate_hz"]
+            stamps = np.unique(sp.stamp)
+            stamp_rate = metrics.rate(stamps)["rate_hz"]
+            in_track = stamps[(stamps - fl.t0 >= start) & (stamps - fl.t0 <= end)] if start == start else stamps[:0]
             v["setpoints"] = {"kind": sp.kind, **metrics.rate(sp.log),
                               "rate_hz_stamp_clock": stamp_rate,
+                              # while TRACKING, on the stamp clock: what the control loop delivered
+                              "tracking_rate_hz": metrics.rate(in_track)["rate_hz"],
                               "latency": None if mismatch else lat,
                               "latency_note": ("recorder clock and stamps differ: not "
                                                "measurable from this bag") if mismatch else

@@ -123,14 +123,20 @@ class Supervisor:
         self.env = env
         self.children: list[Child] = []
 
-    def start(self, name: str, argv: list, cwd=None) -> Child:
+    def start(self, name: str, argv: list, cwd=None, nice: int = 0) -> Child:
+        """``nice`` > 0 for observers (the recorder): on a full machine they wait, the loop not."""
         log_path = self.log_dir / f'{name}.log'
+
+        def setup():
+            _pdeathsig()
+            if nice:
+                os.nice(nice)
         with open(log_path, 'w') as log:
             log.write(f"$ {' '.join(argv)}\n")
             log.flush()
             popen = subprocess.Popen(argv, env=self.env, cwd=cwd, stdin=subprocess.DEVNULL, stdout=log,
                                      stderr=subprocess.STDOUT, start_new_session=True,
-                                     preexec_fn=_pdeathsig)
+                                     preexec_fn=setup)
         child = Child(name, list(argv), log_path, popen)
         self.children.append(child)
         return child

@@ -1,6 +1,8 @@
 """A run's outcome (no rclpy): metrics = report summary + mission + run, criteria, text."""
 from __future__ import annotations
 
+import math
+
 from ..bags.metrics import format_deg
 from . import criteria as _criteria
 
@@ -56,8 +58,10 @@ def text(scn, m: dict, outcomes: list, passed: bool, out_dir) -> str:
         sp = v.get('setpoints')
         if sp:
             lat = sp.get('latency')
-            L.append(f'{ns}: setpoints {sp["kind"]} at {sp["rate_hz"]:.1f} Hz'
-                     + (f', latency median {1e3 * lat["median_s"]:.1f} ms, p99 {1e3 * lat["p99_s"]:.1f} ms'
+            L.append(f'{ns}: setpoints {sp["kind"]} at {sp.get("tracking_rate_hz", math.nan):.1f} Hz while '
+                     f'tracking ({sp["rate_hz"]:.1f} Hz over the recording)'
+                     + (f', receipt - stamp at the recorder median {1e3 * lat["median_s"]:.1f} ms, p99 '
+                        f'{1e3 * lat["p99_s"]:.1f} ms (the recorder\'s clock is /clock: 10 ms steps)'
                         if lat else ''))
     ev = m.get('events') or []
     if 'events' not in m:
