@@ -36,15 +36,20 @@ def scenario_path(arg: str) -> Path:
     return share_dir() / 'config' / 'scenarios' / f'{p.stem}.yaml'
 
 
-def node_entries(scenario: str, params_dir, speed=None, udp_port=None) -> list:
-    """launch_ros Node keyword arguments, one dict per scenario node (no launch import)."""
+def node_entries(scenario: str, params_dir, speed=None, udp_port=None, lock_step=None, compose=None) -> list:
+    """launch_ros Node keyword arguments, one dict per scenario process (no launch import); a
+    composed process (tps_compose) gets its nodes' parameter files as arguments."""
     from tps_sim_bridge.sitl.processes import free_udp_port
-    from tps_sim_bridge.sitl.scenario import build_nodes, load, plant_names
+    from tps_sim_bridge.sitl.scenario import ComposedSpec, build_nodes, load, plant_names
 
     scn = load(scenario_path(scenario))
     ports = {p: (udp_port + i if udp_port else free_udp_port()) for i, p in enumerate(plant_names(scn))}
     out = []
-    for s in build_nodes(scn, share_dir(), ports, speed):
+    for s in build_nodes(scn, share_dir(), ports, speed, lock_step, compose):
+        if isinstance(s, ComposedSpec):
+            out.append({'package': 'tps_lab', 'executable': s.executable, 'output': 'screen',
+                        'arguments': s.compose_args(s.write_params(params_dir))})
+            continue
         entry = {'package': 'tps_lab', 'executable': s.executable, 'name': None,
                  'parameters': [str(s.write_params(params_dir))], 'output': 'screen'}
         if s.namespace:

@@ -50,3 +50,20 @@ def test_launch_nodes_equal_the_runners(tmp_path, path):
         assert e['package'] == 'tps_lab'
         (params_file,) = e['parameters']
         assert sc.read_params_file(params_file, 'launch') == s.parameters, s.name
+
+
+def test_launch_composes_as_the_runner_does(tmp_path):
+    mod = _module()
+    name = 'slung_load_circle'
+    entries = mod.node_entries(name, tmp_path / 'launch', udp_port=42000, compose=True)
+    scn = sc.load(REPO / 'config' / 'scenarios' / f'{name}.yaml')
+    runner = sc.build_nodes(scn, sc.config_root(), {'plant': 42000}, compose=True)
+    assert [e['executable'] for e in entries] == ['sil_plant', 'tps_compose']
+    (stack,) = [s for s in runner if isinstance(s, sc.ComposedSpec)]
+    args = entries[1]['arguments']
+    assert [args[i + 1] for i, a in enumerate(args) if a == '--node'] == \
+        ['mocap_ingest', 'tps_controller', 'mavlink_bridge']
+    files = [Path(args[i + 2]) for i, a in enumerate(args) if a == '--node']
+    for f, m in zip(files, stack.members):
+        assert sc.read_params_file(f, 'launch') == m.parameters, m.name
+    assert args[args.index('tps_controller') + 2] == '/uav1'

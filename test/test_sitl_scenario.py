@@ -163,3 +163,38 @@ def test_two_plants_need_links(tmp_path):
     scn = sc.load(_mutate(tmp_path, linked))
     specs = {s.name: s for s in sc.build_nodes(scn, REPO, {'plant': 41000, 'plant2': 41001})}
     assert specs['bridge'].parameters['connection.url'] == 'udpin:127.0.0.1:41001'
+
+
+def test_lock_step_and_compose_keys(tmp_path):
+    base = REPO / 'config' / 'scenarios' / 'quadrotor_circle_force.yaml'
+    scn = sc.load(base)
+    assert scn.lock_step and scn.lock_step_delay_s == 0.010
+    specs = sc.build_nodes(scn, REPO, {'plant': 1})
+    plant = specs[0]
+    assert plant.parameters['lock_step.enabled'] is True and plant.parameters['lock_step.delay_s'] == 0.010
+    assert sc.build_nodes(scn, REPO, {'plant': 1}, lock_step=False)[0].parameters.get('lock_step.enabled') is None
+    # composing: the three composable nodes in one process where the first of them stood
+    p = tmp_path / 'c.yaml'
+    p.write_text(f'base: {base}\ncompose: [mocap, controller, bridge]\nlock_step_delay_s: 0.02\n')
+    c = sc.load(p)
+    specs = sc.build_nodes(c, REPO, {'plant': 1})
+    assert [s.name for s in specs] == ['plant', 'stack']
+    assert [m.name for m in specs[1].members] == ['mocap', 'controller', 'bridge']
+    assert specs[0].parameters['lock_step.delay_s'] == 0.02
+    argv = specs[1].argv('tps_compose', [tmp_path / f'{m}.yaml' for m in ('a', 'b', 'c')])
+    assert argv[:4] == ['tps_compose', '--node', 'mocap_ingest', str(tmp_path / 'a.yaml')]
+    assert '/uav1' in argv
+    for bad, field in (('compose: [nope]', 'compose[0]'), ('compose: [plant]', 'compose[0]'),
+                       ('lock_step: 1', 'lock_step'), ('lock_step_delay_s: 0', 'lock_step_delay_s')):
+        p.write_text(f'base: {base}\n{bad}\n')
+        with pytest.raises(sc.ScenarioError, match=field.replace('[', r'\[').replace(']', r'\]')):
+            sc.load(p)
+
+
+def test_lock_step_refuses_a_timer_triggered_controller(tmp_path):
+    base = REPO / 'config' / 'scenarios' / 'quadrotor_circle_force.yaml'
+    p = tmp_path / 't.yaml'
+    p.write_text(f'base: {base}\nnodes:\n  controller:\n    parameters:\n      trigger: timer\n')
+    with pytest.raises(sc.ScenarioError, match='lock_step needs trigger: odometry'):
+        sc.build_nodes(sc.load(p), REPO, {'plant': 1})
+    assert sc.build_nodes(sc.load(p), REPO, {'plant': 1}, lock_step=False)

@@ -1,8 +1,6 @@
 """A run's outcome (no rclpy): metrics = report summary + mission + run, criteria, text."""
 from __future__ import annotations
 
-import math
-
 from ..bags.metrics import format_deg
 from . import criteria as _criteria
 
@@ -18,6 +16,10 @@ def metrics(summary: dict | None, mission: dict, run: dict) -> dict:
 def judge(scn, m: dict) -> tuple[bool, list]:
     outcomes = _criteria.evaluate_all(scn.criteria, m)
     return all(o.passed for o in outcomes) and bool(outcomes), outcomes
+
+
+def _hz(x):
+    return 'n/a Hz' if x is None or x != x else f'{x:.1f} Hz'
 
 
 def _mm(x):
@@ -58,8 +60,8 @@ def text(scn, m: dict, outcomes: list, passed: bool, out_dir) -> str:
         sp = v.get('setpoints')
         if sp:
             lat = sp.get('latency')
-            L.append(f'{ns}: setpoints {sp["kind"]} at {sp.get("tracking_rate_hz", math.nan):.1f} Hz while '
-                     f'tracking ({sp["rate_hz"]:.1f} Hz over the recording)'
+            L.append(f'{ns}: setpoints {sp["kind"]} at {_hz(sp.get("tracking_rate_hz"))} while '
+                     f'tracking ({_hz(sp.get("rate_hz"))} over the recording)'
                      + (f', receipt - stamp at the recorder median {1e3 * lat["median_s"]:.1f} ms, p99 '
                         f'{1e3 * lat["p99_s"]:.1f} ms (the recorder\'s clock is /clock: 10 ms steps)'
                         if lat else ''))
