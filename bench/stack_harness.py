@@ -8,7 +8,8 @@ The poses follow the controller's own circle reference (a perfectly tracking veh
 stamped with their scheduled send time; the bridge puts a setpoint's stamp (ms) into the
 SET_ATTITUDE_TARGET's time_boot_ms, so each message on the wire maps back to the pose it
 was computed from: latency = its arrival - the pose's send time (this process's monotonic
-clock). The autopilot answers with an armed GUIDED HEARTBEAT (2 Hz, once external nav
+clock; the driver sleeps in select() on the MAVLink socket, so an arrival is timed when it
+happens). The autopilot answers with an armed GUIDED HEARTBEAT (2 Hz, once external nav
 arrives), so the bridge's failsafe ladder forwards. CPU per process: utime + stime from
 /proc/<pid>/stat over the window, % of one core.
 
@@ -20,6 +21,7 @@ run. Nothing here asserts: the scripts print.
 from __future__ import annotations
 
 import os
+import select
 import socket
 import subprocess
 import sys
@@ -196,7 +198,7 @@ class Stack:
                 mono0 = time.monotonic()
                 k = 0
                 end = mono0 + duration
-                last_hb = 0.0
+                last_hb = next_spin = 0.0
                 while time.monotonic() < end:
                     now = time.monotonic()
                     due = mono0 + k * period
@@ -220,10 +222,12 @@ class Stack:
                     if state["extnav"] > 5 and now - last_hb > 0.5:
                         ap.mav.heartbeat_send(2, 3, 128 | 81, 4, 4)   # armed, GUIDED (ArduCopter 4)
                         last_hb = now
-                    ex.spin_once(timeout_sec=0.0)
+                    if now >= next_spin:              # ROS here only for the start service
+                        ex.spin_once(timeout_sec=0.0)
+                        next_spin = now + 0.05
                     slack = mono0 + k * period - time.monotonic()
-                    if slack > 0.0003:
-                        time.sleep(min(slack - 0.0002, 0.001))
+                    if slack > 0.0:                    # wake for the socket: arrival times exact
+                        select.select([ap.port], [], [], slack)
 
             drive(warmup_s, record=False)
             fut = start.call_async(Trigger.Request())

@@ -15,6 +15,9 @@ IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
 def from_array(R) -> Mat:
+    """A 3x3 numpy array (or nested sequence) as a rot3 matrix of floats."""
+    if hasattr(R, "tolist"):
+        return tuple(map(tuple, R.tolist()))
     return tuple(tuple(float(x) for x in row) for row in R)
 
 

@@ -5,7 +5,7 @@ ArduCopter (MAVLink on TCP ``mavlink.tcp_host:mavlink.tcp_port``, optional UDP o
 simulated mocap, stepped at ``physics_rate_hz`` by ``tps_sim_bridge.sil_plant.SilPlant``.
 Publishes (names relative to the node namespace unless absolute):
 
-* ``/clock`` rosgraph_msgs/Clock every 1/``clock_rate_hz`` of sim time (reliable, keep last 1);
+* ``/clock`` rosgraph_msgs/Clock every 1/``clock_rate_hz`` of sim time (best effort, keep last 1);
 * ``mocap.topic_format`` (default ``/mocap/{body}/pose``) geometry_msgs/PoseStamped per body,
   frame ``world_frame_id``, stamp = capture time (sim), published at capture + latency
   (best effort, keep last 10);
@@ -140,7 +140,9 @@ def make_node_class():
     from rosgraph_msgs.msg import Clock
 
     sensor_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10)
-    clock_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1)
+    # best effort: every node reads /clock (rclpy's TimeSource subscribes best effort) and only the
+    # newest value matters; a reliable writer kept and acknowledged each one for every reader
+    clock_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
 
     class SilPlantNode(Node):
         def __init__(self, **kwargs):

@@ -19,6 +19,9 @@ from pymavlink import mavutil  # noqa: E402,F401  (after MAVLINK20: selects MAVL
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
 
+ACCEPT_EVERY = 40   # polls between tries to accept a TCP client (a failing accept() costs a raise)
+
+
 class MavlinkLink:
     def __init__(self, tcp_host: str = "127.0.0.1", tcp_port: int = 5760, udp_out: str = "",
                  sysid: int = 1, compid: int = 1):
@@ -31,6 +34,7 @@ class MavlinkLink:
         self._server.setblocking(False)
         self.tcp_port = self._server.getsockname()[1]
         self._client: socket.socket | None = None
+        self._polls = -1
         self._udp = None
         self._udp_addr = None
         self.bad_messages = 0
@@ -58,7 +62,8 @@ class MavlinkLink:
         self.mav.signing.allow_unsigned_callback = allow_unsigned
 
     def poll(self) -> list:
-        if self._client is None:
+        self._polls += 1
+        if self._client is None and self._polls % ACCEPT_EVERY == 0:
             try:
                 c, _ = self._server.accept()
                 c.setblocking(False)

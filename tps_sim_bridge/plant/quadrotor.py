@@ -84,6 +84,8 @@ class QuadrotorPlant:
         self.t = float(t)
         self._Jinv = np.linalg.inv(self.params.inertia)
         self._J, self._Jinv_t = rot3.from_array(self.params.inertia), rot3.from_array(self._Jinv)
+        prm = self.params
+        self._lim = tuple((prm.torque_max if prm.inner_loop == "torque" else prm.rate_max).tolist())
 
     def saturate(self, thrust: float, command: np.ndarray) -> tuple[float, np.ndarray]:
         """Clip thrust to [0, thrust_max] and torque (or rate demand) to its box."""
@@ -95,8 +97,12 @@ class QuadrotorPlant:
         """Advance by dt (s). ``command`` is the body torque (N m) for inner_loop="torque",
         the body-rate demand (rad/s) for inner_loop="rate". Both are saturated first."""
         prm = self.params
-        T, u = self.saturate(finite_scalar("thrust", thrust), finite_vector("command", command))
-        ux, uy, uz = u.tolist()
+        T = min(max(finite_scalar("thrust", thrust), 0.0), prm.thrust_max)
+        lim = self._lim
+        u = command.tolist() if hasattr(command, "tolist") else [float(x) for x in command]
+        if len(u) != 3 or not math.isfinite(sum(u)):
+            finite_vector("command", command)          # raises, naming the bad value
+        ux, uy, uz = (min(max(x, -m), m) for x, m in zip(u, lim))
         c, g = T / prm.mass, prm.gravity
         ax, ay, az = (prm.F_ext / prm.mass).tolist()
         J, Jinv = self._J, self._Jinv_t
