@@ -33,12 +33,12 @@ test: venv
 demo: venv
 	mkdir -p $(ROS_HOME_DIR)
 	rm -rf out/demo
-	$(ROS_ENV) $(PY) -m tps_sim_bridge.sitl_runner run config/scenarios/slung_load_circle.yaml --out out/demo
+	$(ROS_ENV) $(PY) -m tps_sim_bridge.sitl.runner run config/scenarios/slung_load_circle.yaml --out out/demo
 
 # the quadrotor circle with controller and plant in one process (no ROS)
 demo-inprocess: venv
 	mkdir -p $(ROS_HOME_DIR)
-	$(ROS_ENV) $(PY) -m tps_sim_bridge.demo --out out/demo_inprocess
+	$(ROS_ENV) $(PY) -m tps_sim_bridge.figures.demo --out out/demo_inprocess
 
 bench: venv
 	mkdir -p $(ROS_HOME_DIR)

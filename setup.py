@@ -40,7 +40,7 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(
-        include=['tps_control', 'tps_control.*', 'tps_sync', 'tps_sync.*',
+        include=['tps_control', 'tps_control.*', 'tps_sync', 'tps_sync.*', 'tps_shell', 'tps_shell.*',
                  'tps_sim_bridge', 'tps_sim_bridge.*'],
         exclude=['test', 'test.*']),
     data_files=[
@@ -59,18 +59,18 @@ setup(
         'console_scripts': [
             # --- console scripts = `ros2 run tps_lab <name>` executables -------------
             # Add one line per node here (name = module:function), e.g.
-            #   'tps_controller = tps_control.controller_node:main',
-            'tps_ping = tps_sim_bridge.ping_node:main',
-            'tps_controller = tps_control.controller_node:main',
-            'mocap_ingest = tps_sim_bridge.mocap_ingest_node:main',
-            'bag_record = tps_sim_bridge.bag_record_node:main',
-            'bag_replay = tps_sim_bridge.bag_replay_node:main',
-            'flight_report = tps_sim_bridge.flight_report:main',
-            'sil_plant = tps_sim_bridge.sil_plant_node:main',
-            'mavlink_bridge = tps_sim_bridge.mavlink_bridge_node:main',
-            'sitl_json_physics = tps_sim_bridge.sitl_json:main',
-            'tps_sitl = tps_sim_bridge.sitl_runner:main',
-            'tps_compose = tps_sim_bridge.compose:main',
+            #   'tps_controller = tps_control.node:main',
+            'tps_ping = tps_sim_bridge.nodes.ping:main',
+            'tps_controller = tps_control.node:main',
+            'mocap_ingest = tps_sim_bridge.nodes.mocap_ingest:main',
+            'bag_record = tps_sim_bridge.nodes.bag_record:main',
+            'bag_replay = tps_sim_bridge.nodes.bag_replay:main',
+            'flight_report = tps_sim_bridge.bags.flight_report:main',
+            'sil_plant = tps_sim_bridge.nodes.sil_plant:main',
+            'mavlink_bridge = tps_sim_bridge.nodes.mavlink_bridge:main',
+            'sitl_json_physics = tps_sim_bridge.sil.sitl_json:main',
+            'tps_sitl = tps_sim_bridge.sitl.runner:main',
+            'tps_compose = tps_shell.compose:main',
             # --- end of console scripts ----------------------------------------------
         ],
     },

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from tps_control import QuadrotorController, QuadrotorParams, trajectories
-from tps_sim_bridge.closed_loop import fly_quadrotor
+from tps_sim_bridge.sil.closed_loop import fly_quadrotor
 from tps_sim_bridge.plant import QuadrotorPlant, QuadrotorPlantParams, QuadrotorState
 
 REPEATS = 3

@@ -19,8 +19,8 @@ from tps_sim_bridge.autopilot.copter import GUIDED, Copter, CopterConfig
 from tps_sim_bridge.autopilot.inner_loops import AttitudeRateController, ThrustMap
 from tps_sim_bridge.plant.backends import make_backend
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams
-from tps_sim_bridge.sil_plant import SilPlant
-from tps_sim_bridge.simulated_mocap import MocapConfig, SimulatedMocap
+from tps_sim_bridge.sil.plant import SilPlant
+from tps_sim_bridge.sil.simulated_mocap import MocapConfig, SimulatedMocap
 
 PHYSICS_HZ, AUTOPILOT_HZ, SECONDS = 1000, 500, 5.0
 

@@ -34,9 +34,9 @@ import numpy as np
 os.environ.setdefault("MAVLINK20", "1")
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-NODES = {"mocap_ingest": ("tps_sim_bridge.mocap_ingest_node", "config/mocap_ingest.yaml", None),
-         "tps_controller": ("tps_control.controller_node", "config/controller_quadrotor.yaml", "/uav1"),
-         "mavlink_bridge": ("tps_sim_bridge.mavlink_bridge_node", "config/mavlink_bridge.yaml", "/uav1")}
+NODES = {"mocap_ingest": ("tps_sim_bridge.nodes.mocap_ingest", "config/mocap_ingest.yaml", None),
+         "tps_controller": ("tps_control.node", "config/controller_quadrotor.yaml", "/uav1"),
+         "mavlink_bridge": ("tps_sim_bridge.nodes.mavlink_bridge", "config/mavlink_bridge.yaml", "/uav1")}
 
 
 def ros_environment() -> dict:
@@ -175,7 +175,7 @@ class Stack:
         qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=50)
         pub = node.create_publisher(PoseStamped, "/mocap/uav1/pose", qos)
         start = node.create_client(Trigger, "/uav1/controller/start")
-        from tps_control.node_runtime import make_executor
+        from tps_shell.runtime import make_executor
         ex = make_executor(context=ctx)      # the driver's own cost stays small
         ex.add_node(node)
         circle = trajectories.Circle(center=(0, 0, 1), radius=1.0, period=10.0)

@@ -57,7 +57,7 @@ class Harness:
                                        self.diags.append, 50)
 
     def start_node(self, **params):
-        from tps_sim_bridge.mocap_ingest_node import make_node_class
+        from tps_sim_bridge.nodes.mocap_ingest import make_node_class
         cls, _ = make_node_class()
         node = cls(context=self.ctx,
                    parameter_overrides=[Parameter(k.replace('__', '.'), value=v)

@@ -9,7 +9,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from tps_control.geometry import heading, rot_z
-from tps_sim_bridge import frames_ned as fn
+from tps_sim_bridge.mavlink import frames_ned as fn
 from tps_sim_bridge.autopilot.copter import (BRAKE, GUIDED, LAND, STABILIZE, Copter, CopterConfig,
                                              VehicleTruth)
 

@@ -14,8 +14,8 @@ from tps_sim_bridge.autopilot.inner_loops import (AttitudeRateController, InnerL
                                                   angle_boost, log_so3, motor_thrust_fraction, thrust_curve)
 from tps_sim_bridge.plant.backends import make_backend
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams
-from tps_sim_bridge.sil_plant import SilPlant
-from tps_sim_bridge.simulated_mocap import MocapConfig, SimulatedMocap
+from tps_sim_bridge.sil.plant import SilPlant
+from tps_sim_bridge.sil.simulated_mocap import MocapConfig, SimulatedMocap
 
 
 @pytest.mark.parametrize("expo", [0.0, 0.3, 0.65, 1.0, -0.4])

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from tps_control.geometry import quat_to_rot
-from tps_sim_bridge import frames_ned
-from tps_sim_bridge.bridge import commands, extnav, failsafe, preflight, setpoints
-from tps_sim_bridge.bridge.thrust_model import (G, ThrustModel, ThrustModelError, calibrate_hover,
+from tps_sim_bridge.mavlink import frames_ned
+from tps_sim_bridge.mavlink import commands, extnav, failsafe, preflight, setpoints
+from tps_sim_bridge.mavlink.thrust_model import (G, ThrustModel, ThrustModelError, calibrate_hover,
                                                 stick_from_throttle, throttle_from_stick)
 
 finite = st.floats(-50, 50, allow_nan=False)

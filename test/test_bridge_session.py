@@ -1,13 +1,13 @@
-"""The bridge's session machine (tps_sim_bridge.bridge.session) without ROS or sockets: fake
+"""The bridge's session machine (tps_sim_bridge.mavlink.session) without ROS or sockets: fake
 clocks, pymavlink messages in, the outbox packed by pymavlink out."""
 import math
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from tps_sim_bridge.bridge import commands, preflight
-from tps_sim_bridge.bridge.failsafe import LadderConfig
-from tps_sim_bridge.bridge.session import Session, SessionConfig
+from tps_sim_bridge.mavlink import commands, preflight
+from tps_sim_bridge.mavlink.failsafe import LadderConfig
+from tps_sim_bridge.mavlink.session import Session, SessionConfig
 
 GOOD = {"GUID_OPTIONS": 8.0, "ATC_ANGLE_BOOST": 0.0, "GUID_TIMEOUT": 3.0, "EK3_SRC1_POSXY": 6.0,
         "EK3_SRC1_POSZ": 6.0, "EK3_SRC1_YAW": 6.0, "EK3_SRC1_VELXY": 0.0, "EK3_SRC1_VELZ": 0.0}

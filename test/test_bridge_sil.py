@@ -123,7 +123,7 @@ def test_refusal_partial_rate_bits_bridge_and_plant(sil_factory):
     pymavlink client on its TCP port) makes it stop GUIDED with the reason in its log."""
     import re
     from pymavlink import mavutil
-    from tps_sim_bridge.bridge import setpoints
+    from tps_sim_bridge.mavlink import setpoints
     with pytest.raises(setpoints.SetpointError, match='type_mask 129: rate bits 0b001 partially set'):
         setpoints.check_attitude_mask(129)
     sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT)

@@ -1,4 +1,4 @@
-"""tps_control.cdr against rclpy's own serialization, both directions, on random messages."""
+"""tps_shell.cdr against rclpy's own serialization, both directions, on random messages."""
 import math
 
 from hypothesis import given, settings, strategies as st
@@ -9,7 +9,7 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from tps_control import cdr
+from tps_shell import cdr
 
 num = st.floats(allow_nan=False, allow_infinity=True, width=64)
 names = st.text(alphabet=st.characters(codec='utf-8', exclude_characters='\x00'), max_size=23)

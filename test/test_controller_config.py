@@ -11,9 +11,9 @@ import pytest
 from controller_ros import QUAD_YAML, yaml_params
 from tps_control import trajectories
 from tps_control.double_integrator import BoundedDoubleIntegrator
-from tps_control.node_config import (COMMON_PARAMS, REQUIRED, ConfigError, default_body_frame,
+from tps_control.app.config import (COMMON_PARAMS, REQUIRED, ConfigError, default_body_frame,
                                      load_config)
-from tps_control.systems import REGISTRY, adapter_class
+from tps_control.app.systems import REGISTRY, adapter_class
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / 'config'
 

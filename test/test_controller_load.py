@@ -11,8 +11,8 @@ from scipy.spatial.transform import Rotation
 from controller_ros import BEST_EFFORT, REPO, Harness, from_time, odom_msg, world_state, yaml_params
 from nav_msgs.msg import Odometry
 from tps_control import BoundedDoubleIntegrator, TPSController, trajectories
-from tps_control.controller_node import make_node_class
-from tps_control.node_config import ConfigError
+from tps_control.node import make_node_class
+from tps_control.app.config import ConfigError
 from tps_control.saturated_load import SaturatedGains, SaturatedLoadController
 from tps_control.slung_load import SlungLoadController, SlungLoadParams
 

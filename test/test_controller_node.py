@@ -17,8 +17,8 @@ from controller_ros import (BODY, QUAD_YAML, Harness, flight_state, from_time, w
                             yaml_params)
 from tps_control import (BoundedDoubleIntegrator, QuadrotorController, QuadrotorParams,
                          TPSController, trajectories)
-from tps_control.controller_node import make_node_class
-from tps_control.node_config import ConfigError
+from tps_control.node import make_node_class
+from tps_control.app.config import ConfigError
 
 pytestmark = pytest.mark.ros
 ControllerNode, _ = make_node_class()

@@ -13,7 +13,7 @@ import pytest
 from controller_ros import NS, QUAD_YAML, Harness
 from ros_helpers import Proc
 from test_controller_node import DT, T0, check_against_core, fly, started
-from tps_control.controller_node import EXIT_BAD_PARAMETER
+from tps_control.node import EXIT_BAD_PARAMETER
 
 pytestmark = pytest.mark.ros
 

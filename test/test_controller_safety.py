@@ -10,10 +10,10 @@ from scipy.spatial.transform import Rotation
 
 from controller_ros import yaml_params
 from tps_control import trajectories
-from tps_control.node_config import load_config
-from tps_control.odom_gate import OdometryGate, Rejected
-from tps_control.safety import ABORT, HOLD, OK, Verdict, assess, limit
-from tps_control.supervisor import Anchor, Supervisor, landing_trajectory
+from tps_control.app.config import load_config
+from tps_control.app.odom_gate import OdometryGate, Rejected
+from tps_control.app.safety import ABORT, HOLD, OK, Verdict, assess, limit
+from tps_control.app.supervisor import Anchor, Supervisor, landing_trajectory
 
 CFG = load_config(yaml_params(), namespace='/uav1')
 CHECKS, LIMITS = CFG.checks, CFG.limits

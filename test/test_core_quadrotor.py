@@ -9,7 +9,7 @@ from tps_control import (BoundedDoubleIntegrator, ControllerDomainError, Control
                          QuadrotorController, QuadrotorParams, TPSController, trajectories)
 from tps_control.geometry import S, exp_so3, heading
 from tps_control.quadrotor import body_torque, tps_state
-from tps_sim_bridge.closed_loop import fly_quadrotor, settle_time
+from tps_sim_bridge.sil.closed_loop import fly_quadrotor, settle_time
 from tps_sim_bridge.plant import QuadrotorPlant, QuadrotorPlantParams, QuadrotorState
 
 CIRCLE = trajectories.Circle(center=(0, 0, 1), radius=1.0, period=10.0, yaw_rate=0.1)

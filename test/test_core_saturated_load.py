@@ -12,7 +12,7 @@ from tps_control.delay_analysis import (A_bar_h, A_h, char_poly, is_exponentiall
                                         min_k_theta_bar, necessary_bound, routh_first_column)
 from tps_control.saturated_load import SaturatedGains, SaturatedLoadController, sat
 from tps_control.slung_load import SlungLoadParams
-from tps_sim_bridge.load_experiments import PARAMS, experiment
+from tps_sim_bridge.figures.load_experiments import PARAMS, experiment
 from tps_sim_bridge.plant.slung_load import Push, SlungLoadPlant, SlungLoadState
 
 GAINS = SaturatedGains()  # the experiments of 2.5.7
@@ -125,7 +125,7 @@ def test_hover_pushes_are_damped():
 
 
 def test_root_loci_script_writes_the_figures(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "tps_sim_bridge.root_loci", "--out", str(tmp_path)],
+    out = subprocess.run([sys.executable, "-m", "tps_sim_bridge.figures.root_loci", "--out", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     for name in ("fig_2_13_root_locus_k_theta.png", "fig_2_14a_delay_k_theta.png", "fig_2_14b_delay_k_theta_bar.png"):

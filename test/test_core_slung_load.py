@@ -8,7 +8,7 @@ from tps_control import ControllerDomainError, ControllerInputError, trajectorie
 from tps_control.disturbance import ThrustDisturbanceEstimator, smooth_projection
 from tps_control.slung_load import (SlungLoadController, SlungLoadParams, cable_state, cable_tension,
                                     input_map)
-from tps_sim_bridge.closed_loop import MocapMeasurement, fly_slung_load
+from tps_sim_bridge.sil.closed_loop import MocapMeasurement, fly_slung_load
 from tps_sim_bridge.plant.slung_load import SlungLoadPlant, SlungLoadState
 
 PRM = SlungLoadParams(M=1.442, m=0.144, L=0.5)
@@ -315,7 +315,7 @@ def test_the_node_adapter_freezes_b_hat_while_landing():
 def test_command_delay_applies_the_force_computed_n_samples_earlier():
     """fly_slung_load's transport delay (the SITL reference in test_sitl_flights): the real
     plant, its advance() recorded, gets force k - n at sample k and force 0 before."""
-    from tps_sim_bridge.closed_loop import delay_in_samples
+    from tps_sim_bridge.sil.closed_loop import delay_in_samples
 
     class RecordingPlant(SlungLoadPlant):
         def advance(self, duration, force, max_step=1e-3):

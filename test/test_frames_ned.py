@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tps_control.geometry import exp_so3, quat_to_rot, rot_to_quat
-from tps_sim_bridge import frames_ned as fn
+from tps_sim_bridge.mavlink import frames_ned as fn
 
 vec = st.lists(st.floats(-100, 100, allow_nan=False), min_size=3, max_size=3).map(np.array)
 rotvec = st.lists(st.floats(-3, 3, allow_nan=False), min_size=3, max_size=3).map(np.array)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from ros_helpers import REPO, Proc, ping_cmd, summary_line
-from tps_sim_bridge.ping_node import EXIT_BAD_PARAMETER, parse_summary
+from tps_sim_bridge.nodes.ping import EXIT_BAD_PARAMETER, parse_summary
 
 # top-level entries of the work tree that are not part of the package source
 NOT_SOURCE = {'.git', '.venv', 'build', 'install', 'log', 'out', '.ros_home',
@@ -40,7 +40,7 @@ def test_console_script_on_venv_path(ros_env, console_script):
     # the [develop]/[install] script dirs of setup.cfg are for colcon only
     assert not (Path(sys.prefix) / 'lib' / 'tps_lab' / 'tps_ping').exists()
     eps = {ep.name: ep.value for ep in importlib.metadata.entry_points(group='console_scripts')}
-    assert eps.get('tps_ping') == 'tps_sim_bridge.ping_node:main'
+    assert eps.get('tps_ping') == 'tps_sim_bridge.nodes.ping:main'
     # the entry point imports and runs: a bad parameter is reported by name
     r = Proc(ping_cmd(exe, params=['role:=bogus']), ros_env).wait(timeout=20)
     assert r.returncode == EXIT_BAD_PARAMETER
@@ -92,7 +92,7 @@ def test_colcon_build_and_run_from_install(tmp_path, ros_env):
 
     # what `ros2 run tps_lab tps_ping` resolves, and that Python imports the install tree
     probe = subprocess.run(sourced(
-        f'"{sys.executable}" -c "import ament_index_python as a, tps_sim_bridge.ping_node as m;'
+        f'"{sys.executable}" -c "import ament_index_python as a, tps_sim_bridge.nodes.ping as m;'
         "print(a.get_package_prefix('tps_lab')); print(m.__file__)\""),
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
     assert probe.returncode == 0, probe.stderr

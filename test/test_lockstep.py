@@ -1,6 +1,6 @@
 """Lock-step between the SIL plant and the node chain, without ROS or sockets: the pure
-bookkeeping (tps_sim_bridge.lockstep) and the plant holding setpoints until capture + delay
-(tps_sim_bridge.sil_plant with a link that the test feeds)."""
+bookkeeping (tps_sim_bridge.sil.lockstep) and the plant holding setpoints until capture + delay
+(tps_sim_bridge.sil.plant with a link that the test feeds)."""
 import math
 
 import numpy as np
@@ -9,11 +9,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from tps_sim_bridge.autopilot.copter import GUIDED, Copter, CopterConfig
 from tps_sim_bridge.autopilot.inner_loops import AttitudeRateController, ThrustMap
-from tps_sim_bridge.lockstep import LockStep, LockStepConfig
+from tps_sim_bridge.sil.lockstep import LockStep, LockStepConfig
 from tps_sim_bridge.plant.backends import make_backend
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams
-from tps_sim_bridge.sil_plant import SilPlant
-from tps_sim_bridge.simulated_mocap import MocapConfig, Occlusion, SimulatedMocap
+from tps_sim_bridge.sil.plant import SilPlant
+from tps_sim_bridge.sil.simulated_mocap import MocapConfig, Occlusion, SimulatedMocap
 
 CFG = LockStepConfig(delay_s=0.010, lead_s=0.050, timeout_s=0.5)
 

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from tps_sim_bridge.ping_node import (format_summary, parse_summary, percentile,
+from tps_sim_bridge.nodes.ping import (format_summary, parse_summary, percentile,
                                       summarize, topic_names)
 
 

@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from ros_helpers import PING_YAML, Proc, ping_cmd, summary_line
-from tps_sim_bridge.ping_node import EXIT_BAD_PARAMETER, EXIT_NO_DISCOVERY, parse_summary
+from tps_sim_bridge.nodes.ping import EXIT_BAD_PARAMETER, EXIT_NO_DISCOVERY, parse_summary
 
 pytestmark = pytest.mark.ros
 

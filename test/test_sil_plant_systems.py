@@ -3,7 +3,7 @@ import pytest
 import rclpy
 
 from tps_sim_bridge.plant.realism import VehicleRealism
-from tps_sim_bridge.sil_plant_node import BadParameter, make_node_class
+from tps_sim_bridge.nodes.sil_plant import BadParameter, make_node_class
 
 
 def build(ros_env, *params):

@@ -5,7 +5,7 @@ import pytest
 
 from tps_control.geometry import quat_to_rot
 from tps_sim_bridge.autopilot.inner_loops import log_so3
-from tps_sim_bridge.simulated_mocap import MocapConfig, Occlusion, SimulatedMocap, parse_occlusion
+from tps_sim_bridge.sil.simulated_mocap import MocapConfig, Occlusion, SimulatedMocap, parse_occlusion
 
 
 def run(cfg, seconds=20.0, dt=1 / 1200):

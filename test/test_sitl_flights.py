@@ -7,7 +7,7 @@ test stays near a minute of wall time: 25 s of trajectory, metrics after 15 s (t
 in-process figures are over [30, 40] s; these laws settle within ~5 s, see
 test_core_quadrotor / test_core_slung_load).
 
-The shipped scenarios fly lock-step (tps_sim_bridge/lockstep.py): the plant applies the
+The shipped scenarios fly lock-step (tps_sim_bridge/sil/lockstep.py): the plant applies the
 setpoint of each mocap frame at capture + lock_step_delay_s (10 ms) and waits for it, so the
 transport is that fixed delay whatever the machine does -- and every flight here runs beside
 a busy loop that takes one of the two cores for the whole flight (``cpu_hog``): pass/fail
@@ -132,7 +132,7 @@ def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):
     from tps_control import trajectories
     from tps_control.disturbance import ThrustDisturbanceEstimator
     from tps_control.slung_load import SlungLoadController, SlungLoadParams
-    from tps_sim_bridge.closed_loop import MocapMeasurement, fly_slung_load
+    from tps_sim_bridge.sil.closed_loop import MocapMeasurement, fly_slung_load
     from tps_sim_bridge.plant.slung_load import SlungLoadPlant, SlungLoadState
     scn = yaml.safe_load((SCENARIOS / 'slung_load_circle.yaml').read_text())
     plant_p = scn['nodes']['plant']['parameters']

@@ -17,7 +17,7 @@ from plant_helpers import G, M, PRM
 from ros_helpers import console_script
 from tps_sim_bridge.plant.backends import make_backend
 from tps_sim_bridge.plant.quadrotor import QuadrotorState
-from tps_sim_bridge.sitl_json import (DEFAULT_PORT, QuadXParams, SitlJsonPhysics, SitlJsonServer, mix,
+from tps_sim_bridge.sil.sitl_json import (DEFAULT_PORT, QuadXParams, SitlJsonPhysics, SitlJsonServer, mix,
                                       motor_thrusts, pack_servo_packet, parse_servo_packet)
 
 RATE = 1200

@@ -5,12 +5,12 @@ Stable public API:
     from tps_control import TPSController, BoundedDoubleIntegrator
     from tps_control import QuadrotorParams, QuadrotorController, trajectories
 """
-from . import trajectories
-from .double_integrator import BoundedDoubleIntegrator, DoubleIntegratorJet
-from .errors import ControllerDomainError, ControllerInputError, TrajectoryError
-from .quadrotor import QuadrotorCommand, QuadrotorController, QuadrotorParams
-from .saturations import OmegaPolynomial, SigmoidSaturation
-from .tps import BarrierVTheta, LinearVTheta, TPSController, TPSOutput
+from tps_control import trajectories
+from tps_control.double_integrator import BoundedDoubleIntegrator, DoubleIntegratorJet
+from tps_control.errors import ControllerDomainError, ControllerInputError, TrajectoryError
+from tps_control.quadrotor import QuadrotorCommand, QuadrotorController, QuadrotorParams
+from tps_control.saturations import OmegaPolynomial, SigmoidSaturation
+from tps_control.tps import BarrierVTheta, LinearVTheta, TPSController, TPSOutput
 
 __all__ = [
     "BarrierVTheta", "BoundedDoubleIntegrator", "ControllerDomainError", "ControllerInputError",

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .saturated_load import SaturatedGains
-from .slung_load import SlungLoadParams
+from tps_control.saturated_load import SaturatedGains
+from tps_control.slung_load import SlungLoadParams
 
 
 def _c(params: SlungLoadParams) -> float:

@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from .errors import finite_scalar, non_negative, positive
+from tps_control.errors import finite_scalar, non_negative, positive
 
 
 def smooth_projection(y, b_hat, b_max: float, eps: float):

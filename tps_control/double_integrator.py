@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .saturations import OmegaPolynomial, SigmoidSaturation
+from tps_control.saturations import OmegaPolynomial, SigmoidSaturation
 
 
 @dataclass(frozen=True)

@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ControllerInputError, finite_scalar, finite_vector, positive
-from .geometry import is_rotation
-from .vec3 import cross, dot, lin
-from .tps import TPSController, TPSOutput
-from .trajectories import Trajectory
+from tps_control.errors import ControllerInputError, finite_scalar, finite_vector, positive
+from tps_control.geometry import is_rotation
+from tps_control.vec3 import cross, dot, lin
+from tps_control.tps import TPSController, TPSOutput
+from tps_control.trajectories import Trajectory
 
 _E3 = np.array((0.0, 0.0, 1.0))
 

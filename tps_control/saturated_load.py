@@ -28,9 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ControllerInputError, finite_scalar, finite_vector, positive
-from .slung_load import SlungLoadParams, cable_state, cable_tension
-from .trajectories import Trajectory
+from tps_control.errors import ControllerInputError, finite_scalar, finite_vector, positive
+from tps_control.slung_load import SlungLoadParams, cable_state, cable_tension
+from tps_control.trajectories import Trajectory
 
 _E3 = np.array((0.0, 0.0, 1.0))
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .errors import positive
+from tps_control.errors import positive
 
 
 @dataclass(frozen=True)

@@ -33,10 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .disturbance import ThrustDisturbanceEstimator
-from .errors import ControllerDomainError, ControllerInputError, finite_scalar, finite_vector, positive
-from .tps import TPSController, TPSOutput
-from .trajectories import Trajectory
+from tps_control.disturbance import ThrustDisturbanceEstimator
+from tps_control.errors import ControllerDomainError, ControllerInputError, finite_scalar, finite_vector, positive
+from tps_control.tps import TPSController, TPSOutput
+from tps_control.trajectories import Trajectory
 
 _E3 = np.array((0.0, 0.0, 1.0))
 _ZERO = np.zeros(3)

@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .double_integrator import BoundedDoubleIntegrator
-from .errors import ControllerDomainError, ControllerInputError, finite_vector, positive
-from .vec3 import add, cross, dot, lin, mul, norm, scale, sub
+from tps_control.double_integrator import BoundedDoubleIntegrator
+from tps_control.errors import ControllerDomainError, ControllerInputError, finite_vector, positive
+from tps_control.vec3 import add, cross, dot, lin, mul, norm, scale, sub
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from math import comb
 
 import numpy as np
 
-from .errors import TrajectoryError
+from tps_control.errors import TrajectoryError
 
 
 @dataclass(frozen=True)

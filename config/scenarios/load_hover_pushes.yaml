@@ -1,7 +1,7 @@
 # SITL: thesis 2.5.7 hover experiment (Fig 2.15): the load hovers at (0, 0, 0.5) under the
 # saturated law and is pushed in x, then y, then the vehicle in x (realism.pushes, sim time:
 # 8, 18 and 28 s after the trajectory starts at sim t = 20 s; 0.05 N s on the load, 0.3 N s
-# on the vehicle as in tps_sim_bridge.load_experiments).
+# on the vehicle as in tps_sim_bridge.figures.load_experiments).
 #   tps_sitl run config/scenarios/load_hover_pushes.yaml
 base: load_circle.yaml
 description: 2.5.7 hover with pushes, saturated law

@@ -5,7 +5,7 @@
 #   tps_sitl run config/scenarios/slung_load_circle.yaml        (what `make demo` runs)
 description: Fig 2.10 slung-load circle with a 0.2 N thrust disturbance
 vehicle: uav1
-# lock-step (tps_sim_bridge/lockstep.py): the plant applies the setpoint of each mocap frame at
+# lock-step (tps_sim_bridge/sil/lockstep.py): the plant applies the setpoint of each mocap frame at
 # capture + 10 ms and waits for it, so the result does not depend on the machine's load: it
 # runs at real_time_factor when the nodes keep up, slower when they do not. `tps_sitl run ...
 # --real-time` flies it paced by the wall clock alone (for latency and jitter figures).

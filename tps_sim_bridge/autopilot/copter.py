@@ -4,7 +4,7 @@ Pure logic: ``Copter.handle(msg, t)`` takes decoded pymavlink messages (any obje
 ``get_type()`` and the message's fields) and the sim time; ``Copter.update(t, truth)``
 returns the ``Demand`` for the inner loops; outgoing messages collect in ``outbox`` as
 (MESSAGE_NAME, fields) pairs for ``telemetry``/``mavlink_link`` to encode. World ENU, body
-FLU inside; MAVLink's NED/FRD only through ``tps_sim_bridge.frames_ned``.
+FLU inside; MAVLink's NED/FRD only through ``tps_sim_bridge.mavlink.frames_ned``.
 
 Verified in ArduPilot master (read for this module) and emulated:
 
@@ -78,9 +78,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tps_control.geometry import heading, quat_to_rot, rot_z, wrap_angle
-from tps_sim_bridge import frames_ned as fn
+from tps_sim_bridge.mavlink import frames_ned as fn
 
-from .pos_control import PosControl, PosControlParams, attitude_from_accel
+from tps_sim_bridge.autopilot.pos_control import PosControl, PosControlParams, attitude_from_accel
 
 STABILIZE, GUIDED, LAND, BRAKE = 0, 4, 9, 17
 MODE_NAMES = {STABILIZE: "STABILIZE", GUIDED: "GUIDED", LAND: "LAND", BRAKE: "BRAKE"}

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from tps_sim_bridge import frames_ned as fn
+from tps_sim_bridge.mavlink import frames_ned as fn
 
 MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_ARDUPILOTMEGA = 2, 3
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4

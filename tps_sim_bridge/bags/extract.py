@@ -25,8 +25,8 @@ import yaml
 
 from tps_control.geometry import quat_to_rot
 
-from . import io
-from .shadow import setpoint_vector
+from tps_sim_bridge.bags import io
+from tps_sim_bridge.bags.shadow import setpoint_vector
 
 SETPOINT_KINDS = {"setpoint/force": "force", "setpoint/thrust_rates": "thrust_rates",
                   "setpoint/thrust_torque": "torque"}

@@ -16,9 +16,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .extract import Flight  # noqa: E402
-from .metrics import format_deg  # noqa: E402
-from .shadow import REF_LABELS  # noqa: E402
+from tps_sim_bridge.bags.extract import Flight  # noqa: E402
+from tps_sim_bridge.bags.metrics import format_deg  # noqa: E402
+from tps_sim_bridge.bags.shadow import REF_LABELS  # noqa: E402
 
 DPI = 110
 

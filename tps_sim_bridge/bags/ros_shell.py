@@ -4,7 +4,7 @@
 * QoS between rclpy profiles, the rosbags records stored in the metadata, and the rule
   that picks a subscription QoS compatible with every publisher seen.
 
-Signals and the spin loop come from tps_control.node_runtime (the bag must be closed by
+Signals and the spin loop come from tps_shell.runtime (the bag must be closed by
 us, not by rclpy's default handler raising in the middle of a write).
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ import importlib
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .io import BagError, qos as bag_qos
+from tps_sim_bridge.bags.io import BagError, qos as bag_qos
 
 
 def message_class(msgtype: str):

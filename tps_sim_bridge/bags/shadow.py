@@ -3,9 +3,9 @@ compare its output with the setpoints recorded from the tps_controller node.
 
 The controller is built exactly as the node builds it: parameters from the same YAML
 files (``/**: ros__parameters``, nested keys flattened to ``trajectory.type`` ...) through
-tps_control.node_config.load_config and the system adapter registry of tps_control.systems;
-odometry goes through tps_control.odom_gate (frames, quaternion normalisation, body ->
-world velocity) and the output through tps_control.safety.limit, as in the node.
+tps_control.app.config.load_config and the system adapter registry of tps_control.app.systems;
+odometry goes through tps_control.app.odom_gate (frames, quaternion normalisation, body ->
+world velocity) and the output through tps_control.app.safety.limit, as in the node.
 
 What the bag must hold (topics resolved in the node's namespace): the vehicle odometry,
 the setpoint topic of the output level, ``controller/state`` (its ``t`` and ``stamp`` say
@@ -37,14 +37,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from tps_control import safety
-from tps_control.node_config import ConfigError, load_config
-from tps_control.odom_gate import OdometryGate, Rejected
-from tps_control.supervisor import Anchor, landing_trajectory
-from tps_control.systems import adapter_class
+from tps_control.app import safety
+from tps_control.app.config import ConfigError, load_config
+from tps_control.app.odom_gate import OdometryGate, Rejected
+from tps_control.app.supervisor import Anchor, landing_trajectory
+from tps_control.app.systems import adapter_class
 from tps_control import trajectories
 
-from . import io
+from tps_sim_bridge.bags import io
 
 SETPOINT_TOPIC = {"force": "setpoint/force", "thrust_rates": "setpoint/thrust_rates",
                   "torque": "setpoint/thrust_torque"}

@@ -23,9 +23,9 @@ import math
 
 import numpy as np
 
-from . import metrics
-from .extract import Flight
-from .shadow import REF_LABELS, segment_starts
+from tps_sim_bridge.bags import metrics
+from tps_sim_bridge.bags.extract import Flight
+from tps_sim_bridge.bags.shadow import REF_LABELS, segment_starts
 
 CLOCK_MISMATCH_S = 1.0
 

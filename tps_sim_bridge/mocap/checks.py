@@ -15,7 +15,7 @@ import numpy as np
 
 from tps_control import rot3
 
-from .frames import project_to_so3
+from tps_sim_bridge.mocap.frames import project_to_so3
 
 
 class Reject(str, Enum):

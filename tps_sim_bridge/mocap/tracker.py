@@ -29,11 +29,11 @@ import numpy as np
 
 from tps_control import rot3
 
-from .checks import (JumpLimits, Reject, StampLimits, check_jump, check_stamp,
+from tps_sim_bridge.mocap.checks import (JumpLimits, Reject, StampLimits, check_jump, check_stamp,
                      finite_position, orientation_from_matrix, orientation_from_quat)
-from .frames import BodyOffset, WorldTransform
-from .stats import LinkStats
-from .velocity_filter import AngularRateFilter, ConstantAccelerationFilter, FilterParams
+from tps_sim_bridge.mocap.frames import BodyOffset, WorldTransform
+from tps_sim_bridge.mocap.stats import LinkStats
+from tps_sim_bridge.mocap.velocity_filter import AngularRateFilter, ConstantAccelerationFilter, FilterParams
 
 
 class State(str, Enum):

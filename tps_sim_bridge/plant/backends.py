@@ -21,7 +21,7 @@ import numpy as np
 
 from tps_control.geometry import heading, rot_z
 
-from .quadrotor import QuadrotorPlant, QuadrotorPlantParams, QuadrotorState
+from tps_sim_bridge.plant.quadrotor import QuadrotorPlant, QuadrotorPlantParams, QuadrotorState
 
 
 @dataclass

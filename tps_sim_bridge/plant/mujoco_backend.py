@@ -33,10 +33,10 @@ import numpy as np
 from tps_control.errors import finite_scalar, finite_vector, positive
 from tps_control.geometry import is_rotation, rot_to_quat
 
-from .backends import RigidBodyState
-from .mujoco_models import LOAD_RADIUS, model_xml
-from .quadrotor import QuadrotorPlantParams, QuadrotorState
-from .quadrotor_load import default_load_position
+from tps_sim_bridge.plant.backends import RigidBodyState
+from tps_sim_bridge.plant.mujoco_models import LOAD_RADIUS, model_xml
+from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
+from tps_sim_bridge.plant.quadrotor_load import default_load_position
 
 _E3 = np.array((0.0, 0.0, 1.0))
 LOAD = "load"

@@ -21,7 +21,7 @@ from tps_control.errors import finite_scalar, finite_vector, positive
 from tps_control.geometry import is_rotation
 from tps_control.quadrotor import IRIS_INERTIA, IRIS_MASS
 
-from .so3_integrator import rkmk4_step_floats
+from tps_sim_bridge.plant.so3_integrator import rkmk4_step_floats
 
 INNER_LOOPS = ("torque", "rate")
 

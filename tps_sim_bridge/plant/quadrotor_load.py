@@ -31,10 +31,10 @@ from tps_control import rot3
 from tps_control.errors import finite_scalar, finite_vector, positive
 from tps_control.geometry import heading, is_rotation, rot_z
 
-from . import cable
-from .backends import RigidBodyState
-from .quadrotor import QuadrotorPlantParams, QuadrotorState
-from .so3_integrator import rkmk4_step_floats
+from tps_sim_bridge.plant import cable
+from tps_sim_bridge.plant.backends import RigidBodyState
+from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
+from tps_sim_bridge.plant.so3_integrator import rkmk4_step_floats
 
 _E3 = np.array((0.0, 0.0, 1.0))
 LOAD = "load"

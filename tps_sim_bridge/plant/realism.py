@@ -32,7 +32,7 @@ import numpy as np
 
 from tps_control.errors import finite_scalar, finite_vector, non_negative, positive
 
-from .backends import PhysicsBackend
+from tps_sim_bridge.plant.backends import PhysicsBackend
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ import numpy as np
 from tps_control.errors import finite_vector, positive
 from tps_control.slung_load import SlungLoadParams
 
-from . import cable
+from tps_sim_bridge.plant import cable
 
 _E3 = np.array((0.0, 0.0, 1.0))
 

@@ -1,8 +1,8 @@
 """A run's outcome (no rclpy): metrics = report summary + mission + run, criteria, text."""
 from __future__ import annotations
 
-from ..bags.metrics import format_deg
-from . import criteria as _criteria
+from tps_sim_bridge.bags.metrics import format_deg
+from tps_sim_bridge.sitl import criteria as _criteria
 
 
 def metrics(summary: dict | None, mission: dict, run: dict) -> dict:

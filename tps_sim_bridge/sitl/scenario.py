@@ -11,7 +11,7 @@ and the launch file (launch/sitl.launch.py) both build their node list with
   (``--speed`` overrides it);
 * ``lock_step`` (bool, default false) and ``lock_step_delay_s`` (default 0.01): every
   ``sil_plant`` waits for the setpoint of each mocap frame and applies it at capture +
-  delay (tps_sim_bridge.lockstep), so the nodes' own delays become that fixed delay and the
+  delay (tps_sim_bridge.sil.lockstep), so the nodes' own delays become that fixed delay and the
   flight does not depend on the machine's load: the plant runs at real_time_factor when the
   chain keeps up and slower when it does not. Needs every tps_controller on ``trigger:
   odometry`` (``--lock-step`` / ``--real-time`` override it);
@@ -48,12 +48,12 @@ from pathlib import Path
 
 import yaml
 
-from . import criteria as _criteria
+from tps_sim_bridge.sitl import criteria as _criteria
 
 CLOCK_SOURCE = 'sil_plant'
 BRIDGE = 'mavlink_bridge'
 CONTROLLER = 'tps_controller'
-COMPOSABLE = ('mocap_ingest', CONTROLLER, BRIDGE)   # tps_sim_bridge.compose
+COMPOSABLE = ('mocap_ingest', CONTROLLER, BRIDGE)   # tps_shell.compose
 COMPOSED_NAME = 'stack'
 _NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 _NS = re.compile(r'^(/[A-Za-z][A-Za-z0-9_]*)*$')

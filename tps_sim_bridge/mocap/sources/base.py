@@ -10,7 +10,7 @@ from __future__ import annotations
 import threading
 from typing import Callable, List, Tuple
 
-from ..tracker import RawPose
+from tps_sim_bridge.mocap.tracker import RawPose
 
 Frames = List[Tuple[str, RawPose]]
 OnFrames = Callable[[Frames, float], None]

@@ -14,8 +14,8 @@ from typing import Dict
 
 import numpy as np
 
-from ..tracker import RawPose
-from .base import ERROR, OK, WARN, Clock, OnFrames, ThreadedSource
+from tps_sim_bridge.mocap.tracker import RawPose
+from tps_sim_bridge.mocap.sources.base import ERROR, OK, WARN, Clock, OnFrames, ThreadedSource
 
 
 class LibmotioncaptureSource(ThreadedSource):

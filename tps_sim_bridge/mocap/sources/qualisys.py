@@ -29,8 +29,8 @@ from typing import List, Optional
 
 import numpy as np
 
-from ..tracker import RawPose
-from .base import ERROR, OK, WARN, Clock, OnFrames, ThreadedSource
+from tps_sim_bridge.mocap.tracker import RawPose
+from tps_sim_bridge.mocap.sources.base import ERROR, OK, WARN, Clock, OnFrames, ThreadedSource
 
 
 def parse_6d_body_names(xml_text) -> List[str]:

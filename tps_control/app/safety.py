@@ -8,7 +8,7 @@
 * ``hold``  -- an input is missing or stale (older than odom_timeout_s), or a
   tracking_lost topic says True. The node publishes no setpoints while it lasts; the bridge
   holds with its own estimator (its failsafe). When the inputs recover the node re-anchors
-  at the position it then sees (see tps_control.supervisor).
+  at the position it then sees (see tps_control.app.supervisor).
 * ``ok``.
 
 Limits (what a flight engineer expects from an autopilot: keep flying, degrade, say so):
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .node_config import Limits
+from tps_control.app.config import Limits
 
 OK, HOLD, ABORT = "ok", "hold", "abort"
 

@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from . import trajectories
-from .double_integrator import BoundedDoubleIntegrator
-from .errors import TrajectoryError
-from .tps import TPSController
+from tps_control import trajectories
+from tps_control.double_integrator import BoundedDoubleIntegrator
+from tps_control.errors import TrajectoryError
+from tps_control.tps import TPSController
 
 REQUIRED = object()  # sentinel: the parameter has no default
 
@@ -82,7 +82,7 @@ def _p(name, kind, description, default=REQUIRED, lo=None, hi=None, lo_open=Fals
 
 
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
-    _p("system", STRING, "controlled system: a name registered in tps_control.systems "
+    _p("system", STRING, "controlled system: a name registered in tps_control.app.systems "
        "(quadrotor, slung_load, slung_load_saturated)"),
     _p("output_level", STRING, "setpoint kind: force (world force + yaw), thrust_rates "
        "(thrust + body rates) or torque (thrust + body torque)"),
@@ -188,7 +188,7 @@ class Limits:
 
 @dataclass(frozen=True)
 class InputChecks:
-    """Acceptance rules for odometry (see tps_control.odom_gate)."""
+    """Acceptance rules for odometry (see tps_control.app.odom_gate)."""
 
     timeout: float
     max_future: float

@@ -49,10 +49,10 @@ import numpy as np
 
 from tps_control.geometry import rot_to_quat
 
-from .frames_ned import enu_to_ned, flu_to_frd, rot_enu_flu_to_ned_frd, to_wxyz
-from .plant.backends import PhysicsBackend, make_backend
-from .plant.quadrotor import QuadrotorPlantParams
-from .plant.realism import RealismParams, VehicleRealism
+from tps_sim_bridge.mavlink.frames_ned import enu_to_ned, flu_to_frd, rot_enu_flu_to_ned_frd, to_wxyz
+from tps_sim_bridge.plant.backends import PhysicsBackend, make_backend
+from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams
+from tps_sim_bridge.plant.realism import RealismParams, VehicleRealism
 
 DEFAULT_PORT = 9002
 MAGIC_16, MAGIC_32 = 18458, 29569

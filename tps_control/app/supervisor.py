@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import trajectories
-from .safety import ABORT, HOLD, OK, VERDICT_OK, Verdict
+from tps_control import trajectories
+from tps_control.app.safety import ABORT, HOLD, OK, VERDICT_OK, Verdict
 
 IDLE_MODE, HOLD_MODE, TRACKING_MODE, LANDING_MODE, ABORT_MODE = (
     "IDLE", "HOLD", "TRACKING", "LANDING", "ABORT")

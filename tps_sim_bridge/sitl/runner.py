@@ -36,11 +36,11 @@ import time
 from pathlib import Path
 from typing import List, Optional
 
-from .sitl import mission as mission_mod
-from .sitl import processes, results
-from tps_control.node_runtime import make_executor
+from tps_sim_bridge.sitl import mission as mission_mod
+from tps_sim_bridge.sitl import processes, results
+from tps_shell.runtime import make_executor
 
-from .sitl.scenario import ComposedSpec, ScenarioError, build_nodes, config_root, load, plant_names
+from tps_sim_bridge.sitl.scenario import ComposedSpec, ScenarioError, build_nodes, config_root, load, plant_names
 
 EXIT_PASS, EXIT_FAIL, EXIT_BAD, EXIT_NODE_DIED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 MARKER = '.tps_sitl_run'

@@ -13,9 +13,9 @@ from tps_control.quadrotor import QuadrotorController
 from tps_control.saturated_load import SaturatedLoadController
 from tps_control.slung_load import SlungLoadController
 
-from .mocap.velocity_filter import ConstantAccelerationFilter, FilterParams
-from .plant.quadrotor import QuadrotorPlant
-from .plant.slung_load import SlungLoadPlant
+from tps_sim_bridge.mocap.velocity_filter import ConstantAccelerationFilter, FilterParams
+from tps_sim_bridge.plant.quadrotor import QuadrotorPlant
+from tps_sim_bridge.plant.slung_load import SlungLoadPlant
 
 
 @dataclass

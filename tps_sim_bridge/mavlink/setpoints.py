@@ -23,7 +23,7 @@ Verified in ArduPilot's ArduCopter/GCS_MAVLink_Copter.cpp (master, 2025):
 Desired attitude from a world force F (ENU) and yaw psi* (ENU, from east, CCW): body z
 (FLU up) = F / |F|, body x = y_c x z_b / |y_c x z_b| with y_c = (-sin psi*, cos psi*, 0),
 so the Z-Y-X yaw atan2(R[1,0], R[0,0]) (tps_control.geometry.heading, and ArduPilot's
-Euler yaw after conversion: psi_ned = pi/2 - psi_enu) is exactly psi*; thrust = |F|. Frames through tps_sim_bridge.frames_ned.
+Euler yaw after conversion: psi_ned = pi/2 - psi_enu) is exactly psi*; thrust = |F|. Frames through tps_sim_bridge.mavlink.frames_ned.
 """
 from __future__ import annotations
 
@@ -35,8 +35,8 @@ import numpy as np
 
 from tps_control.geometry import rot_to_quat
 
-from .. import frames_ned
-from .thrust_model import G, ThrustModel, stick_from_throttle
+from tps_sim_bridge.mavlink import frames_ned
+from tps_sim_bridge.mavlink.thrust_model import G, ThrustModel, stick_from_throttle
 
 # ATTITUDE_TARGET_TYPEMASK bits (MAVLink common.xml)
 ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE = 1, 2, 4

@@ -68,8 +68,8 @@ def parse_args(argv):
 
 def main(argv: Optional[List[str]] = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    from .bags import extract, report, summary
-    from .bags.io import BagError
+    from tps_sim_bridge.bags import extract, report, summary
+    from tps_sim_bridge.bags.io import BagError
 
     show = sys.stderr.isatty() if args.progress is None else args.progress
     try:

@@ -1,8 +1,8 @@
 """``tps_controller``: the thin rclpy shell around the TPS controllers (see README, Interface).
 
-Parameters are specified in tps_control.node_config, odometry acceptance in
-tps_control.odom_gate, the output decision and limits in tps_control.safety, the modes in
-tps_control.supervisor and the systems in tps_control.systems; this module only declares,
+Parameters are specified in tps_control.app.config, odometry acceptance in
+tps_control.app.odom_gate, the output decision and limits in tps_control.app.safety, the modes in
+tps_control.app.supervisor and the systems in tps_control.app.systems; this module only declares,
 subscribes, publishes and times. With ``trigger: odometry`` the controller is evaluated
 once a mocap frame is complete (every input has an accepted odometry with the vehicle's
 newest stamp), else on a timer at rate_hz; every setpoint's header.stamp is the stamp of
@@ -19,9 +19,9 @@ import sys
 import time
 from typing import List, Optional
 
-from . import cdr
-from .node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, LogThrottle, run_node  # noqa: F401
-from .node_config import (BOOL, COMMON_PARAMS, DOUBLE, DOUBLE_ARRAY, DOUBLE_OR_ARRAY, INT, STRING,
+from tps_shell import cdr
+from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, LogThrottle, run_node  # noqa: F401
+from tps_control.app.config import (BOOL, COMMON_PARAMS, DOUBLE, DOUBLE_ARRAY, DOUBLE_OR_ARRAY, INT, STRING,
                           REQUIRED, STRING_ARRAY, TRAJECTORY_PARAMS, ConfigError, load_config)
 
 NODE_NAME = "tps_controller"
@@ -43,10 +43,10 @@ def make_node_class():
     from std_msgs.msg import Bool, Float64MultiArray, String
     from std_srvs.srv import Trigger
 
-    from . import safety
-    from .odom_gate import OdometryGate, Rejected
-    from .supervisor import Supervisor
-    from .systems import COMMON_STATE_LABELS, adapter_class
+    from tps_control.app import safety
+    from tps_control.app.odom_gate import OdometryGate, Rejected
+    from tps_control.app.supervisor import Supervisor
+    from tps_control.app.systems import COMMON_STATE_LABELS, adapter_class
 
     T = Parameter.Type
     ros_type = {DOUBLE: T.DOUBLE, INT: T.INTEGER, BOOL: T.BOOL, STRING: T.STRING,
@@ -126,7 +126,7 @@ def make_node_class():
             if "load" in Adapter.inputs:
                 self.gates["load"] = OdometryGate(cfg.checks, cfg.values["load_frame"],
                                                   resolve(cfg.load_odom_topic))
-            for name, gate in self.gates.items():   # raw: unpacked by tps_control.cdr
+            for name, gate in self.gates.items():   # raw: unpacked by tps_shell.cdr
                 self.create_subscription(Odometry, gate.topic, lambda m, g=gate: self._on_odom(g, m),
                                          sensor_qos, raw=True)
             self.tracking_lost = {}
@@ -140,7 +140,7 @@ def make_node_class():
             else:
                 name = "setpoint/force" if self.level == "force" else "setpoint/thrust_torque"
                 self.setpoint_pub = self.create_publisher(WrenchStamped, name, setpoint_qos)
-            # setpoints and state rows go out serialized (tps_control.cdr): same bytes, no
+            # setpoints and state rows go out serialized (tps_shell.cdr): same bytes, no
             # Python message object per evaluation
             self.setpoint_enc = cdr.Vector6StampedEncoder(
                 cfg.checks.world_frame if self.level == "force" else cfg.body_frame)

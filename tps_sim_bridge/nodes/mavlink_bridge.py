@@ -22,14 +22,14 @@ import sys
 import time
 from typing import List, Optional
 
-from tps_control import cdr
-from tps_control.node_runtime import (EXIT_BAD_PARAMETER, EXIT_OK, LogThrottle,  # noqa: F401
+from tps_shell import cdr
+from tps_shell.runtime import (EXIT_BAD_PARAMETER, EXIT_OK, LogThrottle,  # noqa: F401
                                       create_deferred_service, run_node)
 
-from .bridge import commands, extnav, setpoints
-from .bridge.config import BOOL, DOUBLE, DOUBLE_ARRAY, INT, REQUIRED, SPECS, STRING, ConfigError, load
-from .bridge.link import Link, LinkError, read_signing_key
-from .bridge.session import Session, SessionConfig
+from tps_sim_bridge.mavlink import commands, extnav, setpoints
+from tps_sim_bridge.mavlink.config import BOOL, DOUBLE, DOUBLE_ARRAY, INT, REQUIRED, SPECS, STRING, ConfigError, load
+from tps_sim_bridge.mavlink.link import Link, LinkError, read_signing_key
+from tps_sim_bridge.mavlink.session import Session, SessionConfig
 
 NODE_NAME = "mavlink_bridge"
 EXIT_LINK = 3
@@ -55,7 +55,7 @@ def make_node_class():
     from std_msgs.msg import Bool, String
     from std_srvs.srv import Trigger
 
-    from . import frames_ned
+    from tps_sim_bridge.mavlink import frames_ned
 
     T = Parameter.Type
     ros_type = {DOUBLE: T.DOUBLE, INT: T.INTEGER, BOOL: T.BOOL, STRING: T.STRING,
@@ -117,7 +117,7 @@ def make_node_class():
         # -- set-up -------------------------------------------------------------------------
         def _setup_io(self):
             cfg = self.cfg
-            # the streams at the mocap rate are raw, unpacked by tps_control.cdr
+            # the streams at the mocap rate are raw, unpacked by tps_shell.cdr
             if cfg.path == "rates":
                 self.create_subscription(TwistStamped, "setpoint/thrust_rates", self._on_rates, sensor_qos,
                                          raw=True)

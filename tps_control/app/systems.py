@@ -8,7 +8,7 @@ into setpoint messages. Register one with ``@register``; the node picks it by th
 
 Registered: ``quadrotor`` (QuadrotorController, Section 2.3). The slung-load systems
 (``slung_load``, ``slung_load_saturated``) register themselves from
-tps_control.systems_load when tps_control.slung_load is available.
+tps_control.app.systems_load when tps_control.slung_load is available.
 """
 from __future__ import annotations
 
@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import heading
-from .node_config import ConfigError, ControllerConfig, inertia_matrix
-from .quadrotor import QuadrotorController, QuadrotorParams
-from .supervisor import Anchor
+from tps_control.geometry import heading
+from tps_control.app.config import ConfigError, ControllerConfig, inertia_matrix
+from tps_control.quadrotor import QuadrotorController, QuadrotorParams
+from tps_control.app.supervisor import Anchor
 
 REGISTRY: dict[str, type] = {}
 
@@ -42,7 +42,7 @@ def adapter_class(name: str):
 
 def _load_optional_adapters() -> None:
     try:
-        from . import systems_load  # noqa: F401  (registers the load systems when present)
+        from tps_control.app import systems_load  # noqa: F401  (registers the load systems when present)
     except ImportError:
         pass
 
@@ -88,7 +88,7 @@ class SystemAdapter:
         return False, f"system {self.name!r} has no estimator"
 
     def set_mode(self, mode: str) -> None:
-        """The supervisor mode of the coming compute() (tps_control.supervisor.MODES)."""
+        """The supervisor mode of the coming compute() (tps_control.app.supervisor.MODES)."""
 
 
 @register

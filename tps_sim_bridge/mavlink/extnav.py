@@ -22,7 +22,7 @@ import numpy as np
 
 from tps_control.geometry import quat_to_rot, rot_to_quat
 
-from .. import frames_ned
+from tps_sim_bridge.mavlink import frames_ned
 
 MAV_FRAME_LOCAL_FRD, MAV_FRAME_BODY_FRD = 20, 12
 MAV_ESTIMATOR_TYPE_VISION = 3

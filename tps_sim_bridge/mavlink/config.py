@@ -11,10 +11,10 @@ import math
 from dataclasses import dataclass
 from typing import Any, Optional
 
-from . import preflight
-from .failsafe import LadderConfig
-from .setpoints import RcMapping
-from .thrust_model import ThrustModel, ThrustModelError
+from tps_sim_bridge.mavlink import preflight
+from tps_sim_bridge.mavlink.failsafe import LadderConfig
+from tps_sim_bridge.mavlink.setpoints import RcMapping
+from tps_sim_bridge.mavlink.thrust_model import ThrustModel, ThrustModelError
 
 REQUIRED = object()
 DOUBLE, INT, BOOL, STRING, DOUBLE_ARRAY = "double", "integer", "bool", "string", "double_array"
@@ -135,7 +135,7 @@ def load(raw: dict) -> BridgeConfig:
     except ThrustModelError as err:
         raise ConfigError("thrust." + str(err).split(" ")[0], str(err)) from None
     if v["signing.key_file"]:
-        from .link import read_signing_key, LinkError
+        from tps_sim_bridge.mavlink.link import read_signing_key, LinkError
         try:
             read_signing_key(v["signing.key_file"])
         except LinkError as err:

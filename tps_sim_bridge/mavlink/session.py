@@ -35,8 +35,8 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-from . import commands, preflight, setpoints
-from .failsafe import Inputs, Ladder, LadderConfig
+from tps_sim_bridge.mavlink import commands, preflight, setpoints
+from tps_sim_bridge.mavlink.failsafe import Inputs, Ladder, LadderConfig
 
 ON_GROUND_M = 0.3       # an arm below this altitude is "on the ground": wait for the take-off
 TAKEOFF_DONE_M = 0.05   # a take-off is complete within this of its altitude ...

@@ -1,4 +1,4 @@
-"""Load-system adapters of the controller node (no rclpy); imported by tps_control.systems.
+"""Load-system adapters of the controller node (no rclpy); imported by tps_control.app.systems.
 
 ``slung_load``: SlungLoadController (Section 2.4) steering the load along the trajectory,
 with the projected thrust-disturbance estimator (frozen while LANDING: the load touches down,
@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .disturbance import ThrustDisturbanceEstimator
-from .geometry import heading
-from .node_config import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, ParamSpec
-from .saturated_load import SaturatedGains, SaturatedLoadController
-from .slung_load import SlungLoadController, SlungLoadParams
-from .supervisor import LANDING_MODE, Anchor
-from .systems import Command, SystemAdapter, register
+from tps_control.disturbance import ThrustDisturbanceEstimator
+from tps_control.geometry import heading
+from tps_control.app.config import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, ParamSpec
+from tps_control.saturated_load import SaturatedGains, SaturatedLoadController
+from tps_control.slung_load import SlungLoadController, SlungLoadParams
+from tps_control.app.supervisor import LANDING_MODE, Anchor
+from tps_control.app.systems import Command, SystemAdapter, register
 
 CABLE_PARAMS = (
     ParamSpec("load_mass", DOUBLE, "load mass m (kg)", lo=0.0, hi=100.0, lo_open=True),

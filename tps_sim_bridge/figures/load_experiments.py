@@ -17,8 +17,8 @@ from tps_control import trajectories
 from tps_control.saturated_load import SaturatedGains, SaturatedLoadController
 from tps_control.slung_load import SlungLoadParams
 
-from .closed_loop import SlungLoadLog, fly_slung_load
-from .plant.slung_load import Push, SlungLoadPlant, SlungLoadState
+from tps_sim_bridge.sil.closed_loop import SlungLoadLog, fly_slung_load
+from tps_sim_bridge.plant.slung_load import Push, SlungLoadPlant, SlungLoadState
 
 PARAMS = SlungLoadParams(M=1.442, m=0.145, L=0.9)
 HOVER_POINT = (0.0, 0.0, 0.5)

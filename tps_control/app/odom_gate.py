@@ -20,7 +20,7 @@ of the pose quaternion (x, y, z, w).
 
 If the node clock jumps back (a simulation restarts) the last accepted sample lies in the
 future; the gate then re-anchors on the next good message instead of refusing every newer
-one as out of order, and :func:`tps_control.safety.assess` withholds meanwhile.
+one as out of order, and :func:`tps_control.app.safety.assess` withholds meanwhile.
 
 A rejected message changes nothing: the latest accepted sample stays, and ages; the
 controller's staleness check then withholds the output if no good message follows.
@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import quat_to_rot
-from .node_config import InputChecks
+from tps_control.geometry import quat_to_rot
+from tps_control.app.config import InputChecks
 
 REASONS = ("frame", "nan", "quaternion", "future", "stale", "order", "jump")
 

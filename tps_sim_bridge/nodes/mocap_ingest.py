@@ -35,8 +35,8 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from tps_control import cdr
-from tps_control.node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
+from tps_shell import cdr
+from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
 from tps_sim_bridge.mocap.checks import JumpLimits, Reject, StampLimits
 from tps_sim_bridge.mocap.frames import UP_AXES, BodyOffset, WorldTransform
 from tps_sim_bridge.mocap.tracker import (BodyTracker, Estimate, RawPose, State,
@@ -301,7 +301,7 @@ def make_node_class():
                 fmt = p['input_topic_format']
                 for body in self.trackers:
                     topic = self._topic(fmt.replace('{body}', body), 'input_topic_format')
-                    # raw: the pose is unpacked by tps_control.cdr (rclpy's message
+                    # raw: the pose is unpacked by tps_shell.cdr (rclpy's message
                     # conversion was most of this node's cost at 200 Hz)
                     self._subs.append(self.create_subscription(
                         PoseStamped, topic, lambda m, b=body: self._on_pose(b, m),
@@ -378,7 +378,7 @@ def make_node_class():
 
         # -- messages -----------------------------------------------------------------
         def _odometry(self, body: str, e: Estimate) -> bytes:
-            """The body's Odometry, serialized (tps_control.cdr: one encoder per body; the
+            """The body's Odometry, serialized (tps_shell.cdr: one encoder per body; the
             covariance lists are rebuilt only when the filters' change, they settle fast)."""
             enc = self._odom_enc.get(body)
             if enc is None:

@@ -2,7 +2,7 @@
 
 A physics backend (``backend``/``system`` from tps_sim_bridge.plant.backends), the emulated
 ArduCopter (MAVLink on TCP ``mavlink.tcp_host:mavlink.tcp_port``, optional UDP out) and
-simulated mocap, stepped at ``physics_rate_hz`` by ``tps_sim_bridge.sil_plant.SilPlant``.
+simulated mocap, stepped at ``physics_rate_hz`` by ``tps_sim_bridge.sil.plant.SilPlant``.
 Publishes (names relative to the node namespace unless absolute):
 
 * ``/clock`` rosgraph_msgs/Clock every 1/``clock_rate_hz`` of sim time (best effort, keep last 1);
@@ -27,15 +27,15 @@ from typing import List, Optional
 
 import numpy as np
 
-from tps_control import cdr
+from tps_shell import cdr
 from tps_control.geometry import rot_to_quat, rot_z
-from tps_control.node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
+from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
 from tps_sim_bridge.autopilot.copter import PARAM_SPECS, Copter, CopterConfig
 from tps_sim_bridge.autopilot.inner_loops import ATTITUDE_MODELS, AttitudeRateController, InnerLoopParams, ThrustMap
 from tps_sim_bridge.autopilot.pos_control import PosControlParams
 from tps_sim_bridge.autopilot.telemetry import DEFAULT_RATES_HZ, Telemetry
 from tps_sim_bridge.plant.realism import parse_push
-from tps_sim_bridge.simulated_mocap import MocapConfig, SimulatedMocap, parse_occlusion
+from tps_sim_bridge.sil.simulated_mocap import MocapConfig, SimulatedMocap, parse_occlusion
 
 NODE_NAME = 'sil_plant'
 _ZERO36 = (0.0,) * 36
@@ -104,7 +104,7 @@ _STRINGS = [
     ('inner.attitude_model', 'pid', "attitude loop: 'pid' or 'first_order' ((2.5.26))"),
 ]
 _BOOLS = [('lock_step.enabled', False,
-           'lock-step with the node chain (tps_sim_bridge.lockstep): the plant waits for the '
+           'lock-step with the node chain (tps_sim_bridge.sil.lockstep): the plant waits for the '
            'setpoint of each mocap frame and applies it at capture + lock_step.delay_s'),
           ('mavlink.require_external_nav', True,
            'arming/position need EK3_SRC1_POSXY=6 and fresh VISION_POSITION_ESTIMATE/ODOMETRY'),
@@ -237,7 +237,7 @@ def make_node_class():
             from tps_sim_bridge.plant.backends import make_backend
             from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
             from tps_sim_bridge.plant.realism import BatteryParams, RealismParams, VehicleRealism, Wind
-            from tps_sim_bridge.sil_plant import BatteryModel, SilPlant
+            from tps_sim_bridge.sil.plant import BatteryModel, SilPlant
             p = self.p
             name = p['vehicle_name']
             pos0 = np.array(p['vehicle.initial_position'], float)
@@ -295,7 +295,7 @@ def make_node_class():
                 raise BadParameter('mavlink.udp_out', str(e)) from None
             lockstep = None
             if p['lock_step.enabled']:
-                from tps_sim_bridge.lockstep import LockStep, LockStepConfig
+                from tps_sim_bridge.sil.lockstep import LockStep, LockStepConfig
                 if p['lock_step.delay_s'] < p['mocap.latency_s'] + 3 * p['mocap.jitter_s']:
                     raise BadParameter('lock_step.delay_s', f"{p['lock_step.delay_s']} s is shorter "
                                        f"than the mocap latency (mocap.latency_s {p['mocap.latency_s']} s "
@@ -316,7 +316,7 @@ def make_node_class():
 
         def publish(self, samples, truths) -> None:
             """Mocap poses, ground truth (only while someone listens: it is for recorders)
-            and /clock, serialized by tps_control.cdr."""
+            and /clock, serialized by tps_shell.cdr."""
             for s in samples:
                 self.mocap_pubs[s.body].publish(self._pose_enc.encode(
                     *self._sec_ns(s.stamp), s.p.tolist(), s.q.tolist()))
@@ -354,7 +354,7 @@ def make_node_class():
 
 def _run(node, executor, signals) -> int:
     """The physics loop, never faster than real_time_factor (0: as fast as it can); under
-    lock-step it also waits for the node chain's answers (tps_sim_bridge.lockstep), and after
+    lock-step it also waits for the node chain's answers (tps_sim_bridge.sil.lockstep), and after
     a wait paces on from there (no catching up: a burst of frames would overrun best-effort
     readers). ROS callbacks run in the pacing waits and every 20 ms."""
     plant, rtf = node.plant, node.p['real_time_factor']

@@ -1,6 +1,6 @@
 """Root loci of Figs 2.13 and 2.14, generated from tps_control.delay_analysis.
 
-    python -m tps_sim_bridge.root_loci --out out/root_loci
+    python -m tps_sim_bridge.figures.root_loci --out out/root_loci
 
 k_theta is the law's (2.5.11) gain; the thesis's figures use the sign of (2.5.17) as
 printed, i.e. -k_theta (see tps_control.saturated_load). Constants of 2.5.7.
@@ -14,7 +14,7 @@ import numpy as np
 
 from tps_control.delay_analysis import char_poly
 
-from .load_experiments import PARAMS
+from tps_sim_bridge.figures.load_experiments import PARAMS
 
 K_P, K_V = 3.5, 5.5
 

@@ -6,7 +6,7 @@ given the MAVLink input it is fed -- it reads the MAVLink link, runs the Copter 
 machine and the inner loops, and sends acks and telemetry. Mocap frames are captured at
 their rate from the backend's body poses. The node (``sil_plant_node``) only publishes
 what this returns and paces it against the wall clock -- or, with a ``lockstep``
-(tps_sim_bridge.lockstep), waits while :meth:`SilPlant.lock_limit` says the chain has not
+(tps_sim_bridge.sil.lockstep), waits while :meth:`SilPlant.lock_limit` says the chain has not
 answered: setpoints are then held until their frame's capture time + the stated delay.
 ``chain_latency_s`` holds, per setpoint whose time_boot_ms names a vehicle sample, the wall
 time from handing that sample out (the node publishes it at once) to the setpoint's
@@ -28,8 +28,8 @@ from tps_sim_bridge.autopilot.copter import (MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SE
                                              MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, Copter, VehicleTruth)
 from tps_sim_bridge.autopilot.inner_loops import AttitudeRateController, ThrustMap, angle_boost
 from tps_sim_bridge.autopilot.telemetry import MSG_IDS, Telemetry
-from tps_sim_bridge.lockstep import LockStep
-from tps_sim_bridge.simulated_mocap import SimulatedMocap
+from tps_sim_bridge.sil.lockstep import LockStep
+from tps_sim_bridge.sil.simulated_mocap import SimulatedMocap
 
 # setpoints whose time_boot_ms the bridge fills with the capture stamp they were computed from
 TAGGED_SETPOINTS = ("SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED")

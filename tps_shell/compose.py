@@ -20,13 +20,13 @@ import importlib
 import sys
 from typing import List, Optional
 
-from tps_control.node_runtime import run_nodes
+from tps_shell.runtime import run_nodes
 
 # executable -> (module, exception types that mean a bad parameter, {other start failure: exit code})
 COMPOSABLE = {
-    "mocap_ingest": ("tps_sim_bridge.mocap_ingest_node", ("BadParameter",), {}),
-    "tps_controller": ("tps_control.controller_node", ("ConfigError",), {}),
-    "mavlink_bridge": ("tps_sim_bridge.mavlink_bridge_node", ("ConfigError",), {"LinkError": "EXIT_LINK"}),
+    "mocap_ingest": ("tps_sim_bridge.nodes.mocap_ingest", ("BadParameter",), {}),
+    "tps_controller": ("tps_control.node", ("ConfigError",), {}),
+    "mavlink_bridge": ("tps_sim_bridge.nodes.mavlink_bridge", ("ConfigError",), {"LinkError": "EXIT_LINK"}),
 }
 
 

@@ -38,7 +38,7 @@ import time
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence
 
-from tps_control.node_runtime import EXIT_BAD_PARAMETER, EXIT_OK, StopSignals, run_node  # noqa: F401
+from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, StopSignals, run_node  # noqa: F401
 
 NODE_NAME = 'tps_ping'
 ROLES = ('ping', 'pong')

@@ -14,8 +14,8 @@ import numpy as np
 
 from tps_control import QuadrotorController, QuadrotorParams, trajectories
 
-from .closed_loop import FlightLog, fly_quadrotor, settle_time
-from .plant import QuadrotorPlant, QuadrotorPlantParams, QuadrotorState
+from tps_sim_bridge.sil.closed_loop import FlightLog, fly_quadrotor, settle_time
+from tps_sim_bridge.plant import QuadrotorPlant, QuadrotorPlantParams, QuadrotorState
 
 
 def fly(level: str, duration: float) -> FlightLog:

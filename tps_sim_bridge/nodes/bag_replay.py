@@ -67,10 +67,10 @@ def parse_args(argv: List[str]):
 def shadow_main(args) -> int:
     import yaml
 
-    from tps_control.node_config import ConfigError
+    from tps_control.app.config import ConfigError
 
-    from .bags.io import BagError
-    from .bags.shadow import ShadowError, run, yaml_parameters
+    from tps_sim_bridge.bags.io import BagError
+    from tps_sim_bridge.bags.shadow import ShadowError, run, yaml_parameters
 
     try:
         params = yaml_parameters(args.shadow, namespace=args.namespace)
@@ -104,10 +104,10 @@ def replay_main(args, argv) -> int:
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
-    from .bags import io
-    from tps_control.node_runtime import StopSignals
+    from tps_sim_bridge.bags import io
+    from tps_shell.runtime import StopSignals
 
-    from .bags.ros_shell import message_class, publisher_qos
+    from tps_sim_bridge.bags.ros_shell import message_class, publisher_qos
 
     try:
         reader = io.open_reader(args.bag)

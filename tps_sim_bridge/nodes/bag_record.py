@@ -61,10 +61,10 @@ def make_recorder(args):
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
-    from tps_control.node_runtime import LogThrottle
+    from tps_shell.runtime import LogThrottle
 
-    from .bags.io import BagError, BagWriter
-    from .bags.ros_shell import message_class, offered_qos, subscription_qos
+    from tps_sim_bridge.bags.io import BagError, BagWriter
+    from tps_sim_bridge.bags.ros_shell import message_class, offered_qos, subscription_qos
 
     class Recorder(Node):
         def __init__(self):
@@ -181,9 +181,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Console script ``bag_record``."""
     from rclpy.utilities import remove_ros_args
 
-    from tps_control.node_runtime import run_node, spin_until_signalled
+    from tps_shell.runtime import run_node, spin_until_signalled
 
-    from .bags.io import BagError
+    from tps_sim_bridge.bags.io import BagError
 
     argv = sys.argv if argv is None else ["bag_record", *argv]
     args = parse_args(remove_ros_args(argv)[1:])
