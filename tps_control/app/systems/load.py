@@ -1,4 +1,4 @@
-"""Load-system adapters of the controller node (no rclpy); imported by tps_control.app.systems.
+"""Load-system adapters of the controller node (no rclpy).
 
 ``slung_load``: SlungLoadController (Section 2.4) steering the load along the trajectory,
 with the projected thrust-disturbance estimator (frozen while LANDING: the load touches down,
@@ -22,7 +22,7 @@ from tps_control.app.config import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigErr
 from tps_control.saturated_load import SaturatedGains, SaturatedLoadController
 from tps_control.slung_load import SlungLoadController, SlungLoadParams
 from tps_control.app.supervisor import LANDING_MODE, Anchor
-from tps_control.app.systems import Command, SystemAdapter, register
+from tps_control.app.systems.base import Command, SystemAdapter
 
 CABLE_PARAMS = (
     ParamSpec("load_mass", DOUBLE, "load mass m (kg)", lo=0.0, hi=100.0, lo_open=True),
@@ -73,7 +73,6 @@ class _LoadAdapter(SystemAdapter):
         return cmd, (*e, float(np.linalg.norm(e)))
 
 
-@register
 class SlungLoadAdapter(_LoadAdapter):
     name = "slung_load"
     params = LOAD_PARAMS
@@ -129,7 +128,6 @@ SATURATED_PARAMS = CABLE_PARAMS + (
 )
 
 
-@register
 class SaturatedLoadAdapter(_LoadAdapter):
     name = "slung_load_saturated"
     params = SATURATED_PARAMS

@@ -1,0 +1,27 @@
+"""The controller node's systems: name -> adapter class, listed here explicitly (no rclpy).
+
+``quadrotor`` (Section 2.3), ``slung_load`` (Section 2.4, with the thrust-disturbance
+estimator) and ``slung_load_saturated`` (Section 2.5). The node picks one by its ``system``
+parameter. A new system: write its adapter (tps_control.app.systems.base.SystemAdapter) in
+a module of this package and add it to REGISTRY. An import error in an adapter module
+surfaces as that error, not as an unknown system.
+"""
+from __future__ import annotations
+
+from tps_control.app.config import ConfigError
+from tps_control.app.systems.base import COMMON_STATE_LABELS, Command, SystemAdapter
+from tps_control.app.systems.load import SaturatedLoadAdapter, SlungLoadAdapter
+from tps_control.app.systems.quadrotor import QuadrotorAdapter
+
+REGISTRY: dict[str, type] = {cls.name: cls for cls in
+                             (QuadrotorAdapter, SlungLoadAdapter, SaturatedLoadAdapter)}
+
+
+def adapter_class(name: str):
+    """The adapter registered as ``name``, or ConfigError naming the parameter 'system'."""
+    if name not in REGISTRY:
+        raise ConfigError("system", f"{name!r} is not one of {sorted(REGISTRY)}")
+    return REGISTRY[name]
+
+
+__all__ = ["COMMON_STATE_LABELS", "Command", "REGISTRY", "SystemAdapter", "adapter_class"]

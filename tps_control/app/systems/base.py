@@ -1,0 +1,62 @@
+"""The system-adapter interface of the controller node (no rclpy).
+
+An adapter names the odometry inputs it needs (``inputs``: 'vehicle', and 'load' for load
+systems), the output levels it supports, its own parameters, builds its core controller
+from a ControllerConfig, and maps (t, samples) to a :class:`Command` that the node turns
+into setpoint messages. The adapters are listed in tps_control.app.systems.REGISTRY.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tps_control.app.config import ConfigError, ControllerConfig
+from tps_control.app.supervisor import Anchor
+
+# controller/state layout: these first, then the adapter's own labels
+COMMON_STATE_LABELS = ("t", "stamp", "age", "thrust", "tilt", "sat_thrust", "sat_tilt")
+
+
+@dataclass(frozen=True)
+class Command:
+    """A system's command in node terms. N, N m, rad/s, world ENU / body FLU."""
+
+    force_world: np.ndarray  # desired thrust force on the vehicle, world (N)
+    thrust: float  # collective thrust (N)
+    body_rates: np.ndarray | None  # body FLU (rad/s), or None when the level lacks it
+    torque: np.ndarray | None  # body FLU (N m), or None
+    yaw_reference: float  # psi_star (rad)
+    monitor: tuple = field(default=())  # the adapter's state values, in its state_labels order
+
+
+class SystemAdapter:
+    """Base class; subclasses set the class attributes and implement the methods."""
+
+    name = ""
+    inputs: tuple[str, ...] = ("vehicle",)
+    levels: tuple[str, ...] = ()
+    params: tuple = ()  # extra ParamSpecs
+    state_labels: tuple[str, ...] = ()
+
+    def __init__(self, config: ControllerConfig):
+        if config.output_level not in self.levels:
+            raise ConfigError("output_level", f"system {self.name!r} supports "
+                              f"{list(self.levels)}, not {config.output_level!r}")
+        self.config = config
+
+    def set_trajectory(self, trajectory) -> None:
+        raise NotImplementedError
+
+    def anchor(self, samples: dict) -> Anchor:
+        """The hold point for the current samples (input name -> OdometrySample)."""
+        raise NotImplementedError
+
+    def compute(self, t: float, samples: dict) -> Command:
+        raise NotImplementedError
+
+    def reset_estimator(self) -> tuple[bool, str]:
+        return False, f"system {self.name!r} has no estimator"
+
+    def set_mode(self, mode: str) -> None:
+        """The supervisor mode of the coming compute() (tps_control.app.supervisor.MODES)."""
