@@ -3,7 +3,8 @@ import pytest
 import rclpy
 
 from tps_sim_bridge.plant.realism import VehicleRealism
-from tps_sim_bridge.nodes.sil_plant import BadParameter, make_node_class
+from tps_shell.params import ConfigError
+from tps_sim_bridge.nodes.sil_plant import make_node_class
 
 
 def build(ros_env, *params):
@@ -13,7 +14,7 @@ def build(ros_env, *params):
     rclpy.init(args=args, context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
     try:
         node = SilPlantNode(context=ctx)
-    except BadParameter:
+    except ConfigError:
         rclpy.shutdown(context=ctx)
         raise
     return node, ctx
@@ -47,11 +48,11 @@ def test_slung_load_system_with_a_push_on_the_load(ros_env, engine):
 
 
 def test_bad_push_and_unknown_system_are_named(ros_env):
-    with pytest.raises(BadParameter, match="realism.pushes"):
+    with pytest.raises(ConfigError, match="realism.pushes"):
         build(ros_env, 'realism.pushes:=["soon load 1 0 0"]')
-    with pytest.raises(BadParameter, match="realism"):
+    with pytest.raises(ConfigError, match="realism"):
         build(ros_env, 'realism.pushes:=["1.0 cable 1 0 0"]')
-    with pytest.raises(BadParameter, match="backend"):
+    with pytest.raises(ConfigError, match="backend"):
         build(ros_env, 'system:=two_quad_load')
 
 

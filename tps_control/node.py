@@ -19,10 +19,10 @@ import sys
 import time
 from typing import List, Optional
 
-from tps_shell import cdr
+from tps_control.app.config import COMMON_PARAMS, TRAJECTORY_PARAMS, load_config
+from tps_shell import cdr, stamps
+from tps_shell.params import ConfigError
 from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, LogThrottle, run_node  # noqa: F401
-from tps_control.app.config import (BOOL, COMMON_PARAMS, DOUBLE, DOUBLE_ARRAY, DOUBLE_OR_ARRAY, INT, STRING,
-                          REQUIRED, STRING_ARRAY, TRAJECTORY_PARAMS, ConfigError, load_config)
 
 NODE_NAME = "tps_controller"
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -35,11 +35,7 @@ def make_node_class():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import TwistStamped, WrenchStamped
     from nav_msgs.msg import Odometry
-    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-    from rclpy.exceptions import ParameterException
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Bool, Float64MultiArray, String
     from std_srvs.srv import Trigger
 
@@ -47,32 +43,23 @@ def make_node_class():
     from tps_control.app.odom_gate import OdometryGate, Rejected
     from tps_control.app.supervisor import Supervisor
     from tps_control.app.systems import COMMON_STATE_LABELS, adapter_class
+    from tps_shell import qos
+    from tps_shell.ros_params import declare
 
-    T = Parameter.Type
-    ros_type = {DOUBLE: T.DOUBLE, INT: T.INTEGER, BOOL: T.BOOL, STRING: T.STRING,
-                DOUBLE_ARRAY: T.DOUBLE_ARRAY, STRING_ARRAY: T.STRING_ARRAY}
-    sensor_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST,
-                            depth=5, durability=DurabilityPolicy.VOLATILE)
-    setpoint_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
-                              history=HistoryPolicy.KEEP_LAST, depth=1)
-    latched_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    state_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST,
-                           depth=10)
+    sensor_qos, setpoint_qos, latched_qos, state_qos = (qos.sensor(5), qos.sensor(1), qos.latched(1),
+                                                        qos.sensor(10))
 
     class ControllerNode(Node):
         def __init__(self, **kwargs):
             super().__init__(NODE_NAME, **kwargs)
-            system = self._declare(next(p for p in COMMON_PARAMS if p.name == "system"))
-            if system is None:
+            # the system first: it says which adapter's parameters exist
+            raw = declare(self, [p for p in COMMON_PARAMS if p.name == "system"])
+            if raw["system"] is None:
                 raise ConfigError("system", "missing: it has no default, set it (see "
                                   "config/controller_*.yaml)")
-            Adapter = adapter_class(system)
-            raw = {"system": system}
-            for spec in (*COMMON_PARAMS, *Adapter.params, *TRAJECTORY_PARAMS):
-                if spec.name == "system":
-                    continue
-                raw[spec.name] = self._declare(spec)
+            Adapter = adapter_class(raw["system"])
+            raw.update(declare(self, [p for p in (*COMMON_PARAMS, *Adapter.params, *TRAJECTORY_PARAMS)
+                                      if p.name != "system"]))
             cfg = load_config(raw, Adapter.params, self.get_namespace())
             self.cfg = cfg
             self.adapter = Adapter(cfg)
@@ -90,34 +77,6 @@ def make_node_class():
                 f"system={cfg.system} output_level={self.level} rate_hz={cfg.rate_hz} "
                 f"odom={self.gates['vehicle'].topic} body_frame={cfg.body_frame} "
                 f"trajectory={cfg.trajectory_spec}")
-
-        # -- parameters ----------------------------------------------------------------
-        def _declare(self, spec):
-            """Declare one ParamSpec; its value, or None when unset (no default)."""
-            # read_only: values are used at start-up only; a later set must fail, not be ignored
-            desc = ParameterDescriptor(description=spec.description,
-                                       additional_constraints=spec.constraint, read_only=True)
-            if spec.kind == DOUBLE_OR_ARRAY:
-                desc.dynamic_typing = True
-            elif spec.kind == DOUBLE and spec.lo is not None and spec.hi is not None:
-                desc.floating_point_range = [FloatingPointRange(
-                    from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
-            try:
-                if spec.kind == DOUBLE_OR_ARRAY:
-                    param = self.declare_parameter(spec.name, None, desc)
-                elif spec.default is REQUIRED or spec.default is None:  # typed, unset unless given
-                    param = self.declare_parameter(spec.name, ros_type[spec.kind], desc)
-                else:
-                    param = self.declare_parameter(spec.name, spec.default, desc)
-            except ParameterException as err:
-                reason = str(err)
-                if reason.endswith(f": {spec.name}"):  # rclpy appends the name again
-                    reason = reason[:-len(spec.name) - 2]
-                raise ConfigError(spec.name, reason) from None
-            value = param.value
-            if hasattr(value, "__len__") and not isinstance(value, str):
-                value = list(value)
-            return value
 
         # -- wiring ----------------------------------------------------------------------
         def _setup_io(self, cfg, Adapter):
@@ -147,7 +106,7 @@ def make_node_class():
             self.state_pub = self.create_publisher(Float64MultiArray, "controller/state", state_qos)
             self.status_pub = self.create_publisher(String, "controller/status", latched_qos)
             self.request_pub = self.create_publisher(String, "controller/abort", latched_qos)
-            self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.reliable(10))
             labels = COMMON_STATE_LABELS + Adapter.state_labels
             self.state_enc = cdr.Float64MultiArrayEncoder(",".join(labels), len(labels))
             for srv, handler in (("start", self.sup.start), ("hold", self.sup.hold),
@@ -163,7 +122,7 @@ def make_node_class():
             self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
         def _now(self) -> float:
-            return self.get_clock().now().nanoseconds * 1e-9
+            return stamps.now_s(self)
 
         # -- inputs ------------------------------------------------------------------------
         def _on_odom(self, gate, raw):
@@ -275,7 +234,7 @@ def make_node_class():
             return (lim.thrust, *cmd.torque)
 
         def _publish_setpoint(self, out, ns):
-            sec, nsec = divmod(ns, 1_000_000_000)
+            sec, nsec = stamps.split_ns(ns)
             if self.level == "thrust_rates":    # re-purposed linear.z: collective thrust (N)
                 first, second = (0.0, 0.0, out[0]), out[1:]
             elif self.level == "force":         # re-purposed torque.z: yaw reference psi_star (rad)
@@ -349,7 +308,7 @@ def make_node_class():
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``tps_controller``; takes the usual ``--ros-args ...``."""
     ControllerNode, _ = make_node_class()
-    return run_node(NODE_NAME, ControllerNode, (ConfigError,), args)
+    return run_node(NODE_NAME, ControllerNode, args)
 
 
 if __name__ == "__main__":

@@ -22,11 +22,11 @@ from typing import List, Optional
 
 from tps_shell.runtime import run_nodes
 
-# executable -> (module, exception types that mean a bad parameter, {other start failure: exit code})
+# executable -> (module, {start failure other than a bad parameter: exit code name})
 COMPOSABLE = {
-    "mocap_ingest": ("tps_sim_bridge.nodes.mocap_ingest", ("BadParameter",), {}),
-    "tps_controller": ("tps_control.node", ("ConfigError",), {}),
-    "mavlink_bridge": ("tps_sim_bridge.nodes.mavlink_bridge", ("ConfigError",), {"LinkError": "EXIT_LINK"}),
+    "mocap_ingest": ("tps_sim_bridge.nodes.mocap_ingest", {}),
+    "tps_controller": ("tps_control.node", {}),
+    "mavlink_bridge": ("tps_sim_bridge.nodes.mavlink_bridge", {"LinkError": "EXIT_LINK"}),
 }
 
 
@@ -60,15 +60,14 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     argv = sys.argv if argv is None else ["tps_compose", *argv]
     args = parse_args(remove_ros_args(argv)[1:])
-    makers, bad, failures = [], set(), {}
+    makers, failures = [], {}
     for exe, params_file, *ns in args.node:
-        module_name, bad_names, fail_names = COMPOSABLE[exe]
+        module_name, fail_names = COMPOSABLE[exe]
         module = importlib.import_module(module_name)
         cls, _ = module.make_node_class()
-        bad.update(getattr(module, n) for n in bad_names)
         failures.update({getattr(module, e): getattr(module, c) for e, c in fail_names.items()})
         makers.append(lambda cls=cls, a=node_args(params_file, ns[0] if ns else None): cls(cli_args=a))
-    return run_nodes("tps_compose", makers, tuple(bad), argv, start_failures=failures)
+    return run_nodes("tps_compose", makers, argv, start_failures=failures)
 
 
 if __name__ == "__main__":

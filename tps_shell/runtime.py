@@ -2,8 +2,8 @@
 
 Nodes install their own SIGINT/SIGTERM handlers (rclpy's would shut the context down
 under a node that still has to publish a last message or write a summary), build the
-node (a bad parameter is printed on stderr, logged as fatal and exits with
-EXIT_BAD_PARAMETER), spin, and tear down in order.
+node (a bad parameter -- tps_shell.params.ConfigError -- is printed on stderr, logged as
+fatal and exits with EXIT_BAD_PARAMETER), spin, and tear down in order.
 
 Executor: rclpy's experimental EventsExecutor (C++ event queue). Per callback it costs a
 fraction of SingleThreadedExecutor, whose Python wait-set rebuild dominated every node's
@@ -22,6 +22,8 @@ import signal
 import sys
 import time
 from typing import Callable, Optional
+
+from tps_shell.params import ConfigError
 
 EXIT_OK = 0
 EXIT_BAD_PARAMETER = 2
@@ -137,20 +139,21 @@ def create_deferred_service(node, srv_type, name: str, start: Callable, **kwargs
     return srv
 
 
-def run_node(name: str, make_node: Callable, bad_parameter: tuple, args: Optional[list] = None,
+def run_node(name: str, make_node: Callable, args: Optional[list] = None,
              body: Callable = spin_until_signalled, start_failures: Optional[dict] = None) -> int:
     """Run ``make_node()`` until SIGINT/SIGTERM (or until ``body(node, executor, signals)``
-    returns an exit code); errors of the ``bad_parameter`` types exit 2 with their message,
-    those of ``start_failures`` {error type: exit code} with theirs."""
-    return run_nodes(name, [make_node], bad_parameter, args,
+    returns an exit code). A tps_shell.params.ConfigError while building the node exits
+    EXIT_BAD_PARAMETER (2) with its message; errors of ``start_failures`` {error type:
+    exit code} exit with theirs."""
+    return run_nodes(name, [make_node], args,
                      (lambda nodes, ex, sig: body(nodes[0], ex, sig)), start_failures)
 
 
-def run_nodes(name: str, makers: list, bad_parameter: tuple, args: Optional[list] = None,
+def run_nodes(name: str, makers: list, args: Optional[list] = None,
               body: Optional[Callable] = None, start_failures: Optional[dict] = None) -> int:
     """Several nodes in one process on one executor (composition); see :func:`run_node`.
     ``body(nodes, executor, signals)`` defaults to spinning until a stop signal."""
-    failures = {t: EXIT_BAD_PARAMETER for t in bad_parameter} | dict(start_failures or {})
+    failures = {ConfigError: EXIT_BAD_PARAMETER} | dict(start_failures or {})
     try:
         kind = executor_kind()
     except ValueError as err:

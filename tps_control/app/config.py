@@ -1,10 +1,9 @@
 """Parameters of the ``tps_controller`` node: their specification and validation (no rclpy).
 
-The node declares every :class:`ParamSpec` of :data:`COMMON_PARAMS`, the system adapter's
-own specs and :data:`TRAJECTORY_PARAMS` with the ROS type, description and range given
-here, collects the values into a plain dict (None for a parameter that was not set) and
-calls :func:`load_config`. Every problem raises :class:`ConfigError`, whose message starts
-with the parameter's name, so the node can stop at start-up naming it.
+The node declares every spec of :data:`COMMON_PARAMS`, the system adapter's own specs and
+:data:`TRAJECTORY_PARAMS` (tps_shell.ros_params.declare: name -> value, None where unset)
+and calls :func:`load_config`. Every problem raises tps_shell.params.ConfigError, whose
+message starts with the parameter's name, so the node stops at start-up naming it.
 
 A spec with ``default=REQUIRED`` has no default: the physical parameters, the limits, the
 system, the output level and the trajectory must be given (in config/controller_*.yaml),
@@ -14,7 +13,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -22,59 +20,12 @@ from tps_control import trajectories
 from tps_control.double_integrator import BoundedDoubleIntegrator
 from tps_control.errors import TrajectoryError
 from tps_control.tps import TPSController
-
-REQUIRED = object()  # sentinel: the parameter has no default
-
-# ROS parameter kinds (mapped to rclpy Parameter.Type by the node)
-DOUBLE, INT, BOOL, STRING = "double", "integer", "bool", "string"
-DOUBLE_ARRAY, STRING_ARRAY = "double_array", "string_array"
-DOUBLE_OR_ARRAY = "double_or_array"  # dynamically typed: a double or a double array
+from tps_shell.params import (BOOL, DOUBLE, DOUBLE_ARRAY, DOUBLE_OR_ARRAY, INT,  # noqa: F401
+                              REQUIRED, STRING, STRING_ARRAY, ConfigError, ParamSpec, collect)
 
 OUTPUT_LEVELS = ("force", "thrust_rates", "torque")
 TRIGGERS = ("timer", "odometry")
 EXAMPLE_221_U_INF = BoundedDoubleIntegrator().u_inf  # 1.3798 m/s^2 (Example 2.2.1)
-
-
-class ConfigError(ValueError):
-    """An invalid or missing parameter; ``name`` is the parameter, the message starts with it."""
-
-    def __init__(self, name: str, reason: str):
-        super().__init__(f"invalid parameter '{name}': {reason}")
-        self.name = name
-        self.reason = reason
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One ROS parameter: name, kind, description, default (or REQUIRED), inclusive range.
-
-    ``lo``/``hi`` are inclusive bounds the node also puts into the ParameterDescriptor;
-    ``lo_open``/``hi_open`` make a bound exclusive (checked here only: descriptors cannot).
-    """
-
-    name: str
-    kind: str
-    description: str
-    default: Any = REQUIRED
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    hi_open: bool = False
-
-    @property
-    def constraint(self) -> str:
-        if self.lo is None and self.hi is None:
-            return ""
-        left = "" if self.lo is None else f"{self.lo} {'<' if self.lo_open else '<='} "
-        right = "" if self.hi is None else f" {'<' if self.hi_open else '<='} {self.hi}"
-        return f"{left}{self.name}{right}"
-
-    def check_range(self, value: float) -> None:
-        bad = (not math.isfinite(value)
-               or (self.lo is not None and (value < self.lo or (self.lo_open and value == self.lo)))
-               or (self.hi is not None and (value > self.hi or (self.hi_open and value == self.hi))))
-        if bad:
-            raise ConfigError(self.name, f"{value!r} violates {self.constraint or 'finiteness'}")
 
 
 def _p(name, kind, description, default=REQUIRED, lo=None, hi=None, lo_open=False, hi_open=False):
@@ -234,63 +185,6 @@ def build_tps(v: dict) -> TPSController:
     eps = v["eps"] if v["eps"] > 0.0 else None
     return TPSController(di=di, v_theta=v["v_theta"], k_theta=v["k_theta"], v_omega=v["v_omega"],
                          k_omega=v["k_omega"], eps=eps, alpha=v["alpha"])
-
-
-def _typed(spec: ParamSpec, value):
-    """Check the Python type of a value against the spec's kind (the node's rclpy already
-    enforces it; this keeps load_config safe for dicts from elsewhere, e.g. tests)."""
-    kind = spec.kind
-    if kind == DOUBLE or (kind == DOUBLE_OR_ARRAY and not isinstance(value, (list, tuple, np.ndarray))):
-        if isinstance(value, bool) or not isinstance(value, (float, int)):
-            raise ConfigError(spec.name, f"must be a floating-point number, got {value!r}")
-        value = float(value)
-        spec.check_range(value)
-        return value
-    if kind in (DOUBLE_ARRAY, DOUBLE_OR_ARRAY):
-        try:
-            arr = [float(x) for x in value if not isinstance(x, bool)]
-        except (TypeError, ValueError):
-            arr = None
-        if arr is None or len(arr) != len(value) or not all(map(math.isfinite, arr)):
-            raise ConfigError(spec.name, f"must be a list of finite numbers, got {value!r}")
-        return arr
-    if kind == INT:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(spec.name, f"must be an integer, got {value!r}")
-        spec.check_range(value)
-        return value
-    if kind == BOOL:
-        if not isinstance(value, bool):
-            raise ConfigError(spec.name, f"must be true or false, got {value!r}")
-        return value
-    if kind == STRING:
-        if not isinstance(value, str):
-            raise ConfigError(spec.name, f"must be a string, got {value!r}")
-        return value
-    if kind == STRING_ARRAY:
-        if isinstance(value, str) or not all(isinstance(x, str) for x in value):
-            raise ConfigError(spec.name, f"must be a list of strings, got {value!r}")
-        return list(value)
-    raise AssertionError(f"unknown kind {kind}")  # pragma: no cover
-
-
-def collect(specs, raw: dict) -> dict:
-    """Typed values of ``specs`` from ``raw`` (name -> value or None); defaults filled in.
-
-    A missing value for a REQUIRED spec raises ConfigError; None stays None for specs whose
-    default is None (optional fields such as the trajectory's).
-    """
-    out = {}
-    for spec in specs:
-        value = raw.get(spec.name)
-        if value is None:
-            if spec.default is REQUIRED:
-                raise ConfigError(spec.name, "missing: it has no default, set it (see "
-                                  "config/controller_*.yaml)")
-            out[spec.name] = spec.default
-            continue
-        out[spec.name] = _typed(spec, value)
-    return out
 
 
 def trajectory_spec(values: dict) -> dict:

@@ -1,93 +1,72 @@
 """Parameters of the ``mavlink_bridge`` node: specification and validation (no rclpy).
 
-The node declares every :data:`SPECS` entry with its ROS type, description and range,
-collects the values (None where unset) and calls :func:`load`; every problem raises
-:class:`ConfigError` naming the parameter. ``REQUIRED`` entries have no default: the
-vehicle's mass and maximum thrust are never assumed.
+The node declares :data:`SPECS` (tps_shell.ros_params.declare: name -> value, None where
+unset) and calls :func:`load`; every problem raises tps_shell.params.ConfigError naming the
+parameter. ``REQUIRED`` entries have no default: the vehicle's mass and maximum thrust
+are never assumed.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Optional
 
+from tps_shell.params import BOOL, DOUBLE, DOUBLE_ARRAY, INT, REQUIRED, STRING, ConfigError, ParamSpec, collect
 from tps_sim_bridge.mavlink import preflight
 from tps_sim_bridge.mavlink.failsafe import LadderConfig
 from tps_sim_bridge.mavlink.setpoints import RcMapping
 from tps_sim_bridge.mavlink.thrust_model import ThrustModel, ThrustModelError
 
-REQUIRED = object()
-DOUBLE, INT, BOOL, STRING, DOUBLE_ARRAY = "double", "integer", "bool", "string", "double_array"
-
-
-class ConfigError(ValueError):
-    def __init__(self, name: str, reason: str):
-        super().__init__(f"invalid parameter '{name}': {reason}")
-        self.name = name
-
-
-@dataclass(frozen=True)
-class Spec:
-    name: str
-    kind: str
-    description: str
-    default: Any = REQUIRED
-    lo: Optional[float] = None
-    hi: Optional[float] = None
-    choices: tuple = ()
-
-
 SPECS = (
-    Spec("connection.url", STRING, "udpin:/udpout:/tcp:HOST:PORT or a /dev/ serial device",
-         "tcp:127.0.0.1:5760"),
-    Spec("connection.baud", INT, "serial baud rate (telemetry radio: 57600)", 57600, 1200, 4000000),
-    Spec("target_system", INT, "autopilot MAVLink system id", 1, 1, 255),
-    Spec("target_component", INT, "autopilot MAVLink component id", 1, 1, 255),
-    Spec("source_system", INT, "our MAVLink system id (a GCS: 255)", 255, 1, 255),
-    Spec("source_component", INT, "our MAVLink component id (191: onboard computer)", 191, 1, 255),
-    Spec("setpoint_path", STRING, "rates: thrust+body rates (SET_ATTITUDE_TARGET 128); attitude: "
-         "force -> attitude+thrust (SET_ATTITUDE_TARGET 7); accel: force -> acceleration "
-         "(SET_POSITION_TARGET_LOCAL_NED 3135); rc: force -> RC_CHANNELS_OVERRIDE (STABILIZE)",
-         "rates", choices=preflight.PATHS),
-    Spec("setpoint_timeout_s", DOUBLE, "no setpoint for this long: stop forwarding", 0.25, 0.01, 2.9),
-    Spec("setpoint_max_age_s", DOUBLE, "drop a setpoint whose stamp is older than this", 0.2, 0.001, 5.0),
-    Spec("vehicle_mass_kg", DOUBLE, "vehicle mass (accel path, hover calibration)", REQUIRED, 0.01, 100.0),
-    Spec("thrust.max_thrust_n", DOUBLE, "total thrust at full actuator, full battery (N)", REQUIRED, 0.1, 2000.0),
-    Spec("thrust.expo", DOUBLE, "motor thrust curve (= MOT_THST_EXPO)", 0.65, -1.0, 1.0),
-    Spec("thrust.hover_throttle", DOUBLE, "MOT_THST_HOVER (RC path throttle curve)", 0.35, 0.125, 0.6875),
-    Spec("thrust.battery_compensation", BOOL, "compensate the battery voltage in the bridge "
-         "(needs MOT_BAT_VOLT_MAX = 0 on the autopilot)", False),
-    Spec("thrust.batt_volt_max", DOUBLE, "battery voltage of full thrust (V)", 16.8, 0.0, 100.0),
-    Spec("thrust.batt_volt_min", DOUBLE, "lowest compensated battery voltage (V)", 13.2, 0.0, 100.0),
-    Spec("rc.angle_max_deg", DOUBLE, "ANGLE_MAX / 100: lean at full roll/pitch stick", 30.0, 10.0, 80.0),
-    Spec("rc.yaw_rate_max_deg", DOUBLE, "PILOT_Y_RATE: yaw rate at full yaw stick (deg/s)", 90.0, 1.0, 500.0),
-    Spec("rc.k_yaw", DOUBLE, "heading error -> yaw rate gain (1/s)", 1.0, 0.0, 20.0),
-    Spec("rc.pwm_min", INT, "RCn_MIN of channels 1-4 (us)", 1100, 800, 1500),
-    Spec("rc.pwm_trim", INT, "RCn_TRIM of channels 1-4 (us)", 1500, 1000, 2000),
-    Spec("rc.pwm_max", INT, "RCn_MAX of channels 1-4 (us)", 1900, 1500, 2200),
-    Spec("extnav.enabled", BOOL, "forward mocap odometry to the EKF", True),
-    Spec("extnav.message", STRING, "vision (VISION_POSITION_ESTIMATE), odometry (ODOMETRY) or both",
-         "vision", choices=("vision", "odometry", "both")),
-    Spec("extnav.rate_hz", DOUBLE, "external-nav send rate (Hz)", 50.0, 1.0, 400.0),
-    Spec("extnav.timeout_s", DOUBLE, "arming needs an external-nav message this recent", 0.5, 0.01, 10.0),
-    Spec("origin.latitude_deg", DOUBLE, "EKF origin sent once with SET_GPS_GLOBAL_ORIGIN", 59.3497, -90.0, 90.0),
-    Spec("origin.longitude_deg", DOUBLE, "EKF origin longitude", 18.0707, -180.0, 180.0),
-    Spec("origin.altitude_m", DOUBLE, "EKF origin altitude AMSL (m)", 30.0, -500.0, 9000.0),
-    Spec("failsafe.mocap_timeout_s", DOUBLE, "no odometry for this long while armed: LAND", 0.5, 0.01, 10.0),
-    Spec("failsafe.link_timeout_s", DOUBLE, "no heartbeat for this long: link lost (reported)", 2.0, 0.1, 60.0),
-    Spec("failsafe.brake_s", DOUBLE, "BRAKE this long before LAND (0: LAND at once)", 0.0, 0.0, 30.0),
-    Spec("fence.min", DOUBLE_ARRAY, "geofence box minimum [x, y, z] ENU (m); empty: no fence", []),
-    Spec("fence.max", DOUBLE_ARRAY, "geofence box maximum [x, y, z] ENU (m)", []),
-    Spec("guid_timeout_max_s", DOUBLE, "largest GUID_TIMEOUT accepted at arming", 3.0, 0.1, 30.0),
-    Spec("signing.key_file", STRING, "file with the 32-byte MAVLink 2 signing key (64 hex digits); "
-         "empty: no signing", ""),
-    Spec("command_timeout_s", DOUBLE, "wait this long for COMMAND_ACK / PARAM_VALUE per attempt", 1.0, 0.05, 30.0),
-    Spec("command_retries", INT, "resends of an unanswered command", 2, 0, 10),
-    Spec("takeoff_altitude_m", DOUBLE, "altitude of the takeoff service (m above home)", 1.0, 0.1, 100.0),
-    Spec("heartbeat_rate_hz", DOUBLE, "our HEARTBEAT rate", 1.0, 0.2, 10.0),
-    Spec("poll_rate_hz", DOUBLE, "how often incoming MAVLink is read (Hz, wall clock)", 100.0, 10.0, 2000.0),
-    Spec("diagnostics_period_s", DOUBLE, "period of /diagnostics", 1.0, 0.05, 60.0),
-    Spec("body_frame", STRING, "child frame of mavlink/odom (default <ns>/base_link)", ""),
+    ParamSpec("connection.url", STRING, "udpin:/udpout:/tcp:HOST:PORT or a /dev/ serial device",
+              "tcp:127.0.0.1:5760"),
+    ParamSpec("connection.baud", INT, "serial baud rate (telemetry radio: 57600)", 57600, 1200, 4000000),
+    ParamSpec("target_system", INT, "autopilot MAVLink system id", 1, 1, 255),
+    ParamSpec("target_component", INT, "autopilot MAVLink component id", 1, 1, 255),
+    ParamSpec("source_system", INT, "our MAVLink system id (a GCS: 255)", 255, 1, 255),
+    ParamSpec("source_component", INT, "our MAVLink component id (191: onboard computer)", 191, 1, 255),
+    ParamSpec("setpoint_path", STRING, "rates: thrust+body rates (SET_ATTITUDE_TARGET 128); attitude: "
+              "force -> attitude+thrust (SET_ATTITUDE_TARGET 7); accel: force -> acceleration "
+              "(SET_POSITION_TARGET_LOCAL_NED 3135); rc: force -> RC_CHANNELS_OVERRIDE (STABILIZE)",
+              "rates", choices=preflight.PATHS),
+    ParamSpec("setpoint_timeout_s", DOUBLE, "no setpoint for this long: stop forwarding", 0.25, 0.01, 2.9),
+    ParamSpec("setpoint_max_age_s", DOUBLE, "drop a setpoint whose stamp is older than this", 0.2, 0.001, 5.0),
+    ParamSpec("vehicle_mass_kg", DOUBLE, "vehicle mass (accel path, hover calibration)", REQUIRED, 0.01, 100.0),
+    ParamSpec("thrust.max_thrust_n", DOUBLE, "total thrust at full actuator, full battery (N)", REQUIRED, 0.1, 2000.0),
+    ParamSpec("thrust.expo", DOUBLE, "motor thrust curve (= MOT_THST_EXPO)", 0.65, -1.0, 1.0),
+    ParamSpec("thrust.hover_throttle", DOUBLE, "MOT_THST_HOVER (RC path throttle curve)", 0.35, 0.125, 0.6875),
+    ParamSpec("thrust.battery_compensation", BOOL, "compensate the battery voltage in the bridge "
+              "(needs MOT_BAT_VOLT_MAX = 0 on the autopilot)", False),
+    ParamSpec("thrust.batt_volt_max", DOUBLE, "battery voltage of full thrust (V)", 16.8, 0.0, 100.0),
+    ParamSpec("thrust.batt_volt_min", DOUBLE, "lowest compensated battery voltage (V)", 13.2, 0.0, 100.0),
+    ParamSpec("rc.angle_max_deg", DOUBLE, "ANGLE_MAX / 100: lean at full roll/pitch stick", 30.0, 10.0, 80.0),
+    ParamSpec("rc.yaw_rate_max_deg", DOUBLE, "PILOT_Y_RATE: yaw rate at full yaw stick (deg/s)", 90.0, 1.0, 500.0),
+    ParamSpec("rc.k_yaw", DOUBLE, "heading error -> yaw rate gain (1/s)", 1.0, 0.0, 20.0),
+    ParamSpec("rc.pwm_min", INT, "RCn_MIN of channels 1-4 (us)", 1100, 800, 1500),
+    ParamSpec("rc.pwm_trim", INT, "RCn_TRIM of channels 1-4 (us)", 1500, 1000, 2000),
+    ParamSpec("rc.pwm_max", INT, "RCn_MAX of channels 1-4 (us)", 1900, 1500, 2200),
+    ParamSpec("extnav.enabled", BOOL, "forward mocap odometry to the EKF", True),
+    ParamSpec("extnav.message", STRING, "vision (VISION_POSITION_ESTIMATE), odometry (ODOMETRY) or both",
+              "vision", choices=("vision", "odometry", "both")),
+    ParamSpec("extnav.rate_hz", DOUBLE, "external-nav send rate (Hz)", 50.0, 1.0, 400.0),
+    ParamSpec("extnav.timeout_s", DOUBLE, "arming needs an external-nav message this recent", 0.5, 0.01, 10.0),
+    ParamSpec("origin.latitude_deg", DOUBLE, "EKF origin sent once with SET_GPS_GLOBAL_ORIGIN", 59.3497, -90.0, 90.0),
+    ParamSpec("origin.longitude_deg", DOUBLE, "EKF origin longitude", 18.0707, -180.0, 180.0),
+    ParamSpec("origin.altitude_m", DOUBLE, "EKF origin altitude AMSL (m)", 30.0, -500.0, 9000.0),
+    ParamSpec("failsafe.mocap_timeout_s", DOUBLE, "no odometry for this long while armed: LAND", 0.5, 0.01, 10.0),
+    ParamSpec("failsafe.link_timeout_s", DOUBLE, "no heartbeat for this long: link lost (reported)", 2.0, 0.1, 60.0),
+    ParamSpec("failsafe.brake_s", DOUBLE, "BRAKE this long before LAND (0: LAND at once)", 0.0, 0.0, 30.0),
+    ParamSpec("fence.min", DOUBLE_ARRAY, "geofence box minimum [x, y, z] ENU (m); empty: no fence", []),
+    ParamSpec("fence.max", DOUBLE_ARRAY, "geofence box maximum [x, y, z] ENU (m)", []),
+    ParamSpec("guid_timeout_max_s", DOUBLE, "largest GUID_TIMEOUT accepted at arming", 3.0, 0.1, 30.0),
+    ParamSpec("signing.key_file", STRING, "file with the 32-byte MAVLink 2 signing key (64 hex digits); "
+              "empty: no signing", ""),
+    ParamSpec("command_timeout_s", DOUBLE, "wait this long for COMMAND_ACK / PARAM_VALUE per attempt", 1.0, 0.05, 30.0),
+    ParamSpec("command_retries", INT, "resends of an unanswered command", 2, 0, 10),
+    ParamSpec("takeoff_altitude_m", DOUBLE, "altitude of the takeoff service (m above home)", 1.0, 0.1, 100.0),
+    ParamSpec("heartbeat_rate_hz", DOUBLE, "our HEARTBEAT rate", 1.0, 0.2, 10.0),
+    ParamSpec("poll_rate_hz", DOUBLE, "how often incoming MAVLink is read (Hz, wall clock)", 100.0, 10.0, 2000.0),
+    ParamSpec("diagnostics_period_s", DOUBLE, "period of /diagnostics", 1.0, 0.05, 60.0),
+    ParamSpec("body_frame", STRING, "child frame of mavlink/odom (default <ns>/base_link)", ""),
 )
 
 
@@ -106,21 +85,7 @@ class BridgeConfig:
 
 
 def load(raw: dict) -> BridgeConfig:
-    v = {}
-    for s in SPECS:
-        val = raw.get(s.name)
-        if val is None:
-            if s.default is REQUIRED:
-                raise ConfigError(s.name, f"missing: it has no default ({s.description})")
-            val = s.default
-        if s.kind in (DOUBLE, INT):
-            if isinstance(val, bool) or not isinstance(val, (int, float)):
-                raise ConfigError(s.name, f"{val!r} is not a number")
-            if not math.isfinite(val) or (s.lo is not None and val < s.lo) or (s.hi is not None and val > s.hi):
-                raise ConfigError(s.name, f"{val!r} outside [{s.lo}, {s.hi}]")
-        if s.choices and val not in s.choices:
-            raise ConfigError(s.name, f"{val!r}: one of {', '.join(s.choices)}")
-        v[s.name] = val
+    v = collect(SPECS, raw)
     fmin, fmax = list(v["fence.min"]), list(v["fence.max"])
     if len(fmin) != len(fmax) or len(fmin) not in (0, 3):
         raise ConfigError("fence.min", "fence.min and fence.max: both empty or both 3 values")

@@ -26,8 +26,18 @@ import sys
 from collections import Counter
 from typing import List, Optional
 
+from tps_shell.params import BOOL, INT, STRING, ParamSpec, add_options, parse_options
+
 EXIT_OK, EXIT_LOSS, EXIT_BAD_ARGS = 0, 1, 2
 DISCOVERY_PERIOD_S = 0.2
+
+OPTIONS = (
+    ParamSpec("storage", STRING, "storage plugin: mcap or sqlite3 (.db3)", "mcap",
+              choices=("mcap", "sqlite3")),
+    ParamSpec("depth", INT, "subscription queue depth per topic", 100, 1, 100000),
+    ParamSpec("use_sim_time", BOOL, "stamp records with /clock time (same as -p "
+              "use_sim_time:=true)", False),
+)
 
 
 def parse_args(argv: List[str]):
@@ -36,15 +46,10 @@ def parse_args(argv: List[str]):
     p.add_argument("topics", nargs="+", metavar="TOPIC[:TYPE]",
                    help="topics to record; ':pkg/msg/Type' checks the type (else from the graph)")
     p.add_argument("-o", "--output", required=True, help="bag directory to create (must not exist)")
-    p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
-                   help="storage plugin: mcap (default) or sqlite3 (.db3)")
-    p.add_argument("--depth", type=int, default=100,
-                   help="subscription queue depth per topic (1..100000, default 100)")
-    p.add_argument("--use-sim-time", action="store_true",
-                   help="stamp records with /clock time (same as -p use_sim_time:=true)")
+    add_options(p, OPTIONS)
     args = p.parse_args(argv)
-    if not 1 <= args.depth <= 100000:
-        p.error(f"--depth {args.depth} is not in 1..100000")
+    for name, value in parse_options(p, args, OPTIONS).items():
+        setattr(args, name, value)
     wanted = {}
     for item in args.topics:
         topic, _, msgtype = item.partition(":")
@@ -198,7 +203,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             if not node.writer.closed:  # an exception above: still leave a readable bag
                 node.writer.close()
 
-    return run_node("bag_record", Recorder, (BagError,), argv, record)
+    return run_node("bag_record", Recorder, argv, record, start_failures={BagError: EXIT_BAD_ARGS})
 
 
 if __name__ == "__main__":

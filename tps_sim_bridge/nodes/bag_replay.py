@@ -29,7 +29,17 @@ import sys
 import time
 from typing import List, Optional
 
+from tps_shell.params import DOUBLE, STRING, ParamSpec, add_options, parse_options
+
 EXIT_OK, EXIT_MISMATCH, EXIT_BAD_ARGS, EXIT_INTERRUPTED = 0, 1, 2, 3
+
+OPTIONS = (
+    ParamSpec("wait_for_subscribers", DOUBLE, "wait up to this many seconds until every topic has "
+              "a subscriber", 0.0, 0.0, 3600.0),
+    ParamSpec("namespace", STRING, "shadow: the controller's namespace", "/uav1"),
+    ParamSpec("tolerance", DOUBLE, "shadow: largest accepted difference per setpoint value (N, "
+              "rad/s, N m, rad)", 1e-6, 0.0, 1e6),
+)
 
 
 def parse_args(argv: List[str]):
@@ -42,32 +52,26 @@ def parse_args(argv: List[str]):
     p.add_argument("--topics", nargs="+", default=None, help="replay only these topics")
     p.add_argument("--clock", action="store_true",
                    help="publish /clock from the recorded receive times")
-    p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
-                   help="wait up to S seconds until every topic has a subscriber (default 0)")
     p.add_argument("--shadow", nargs="+", metavar="PARAMS.yaml", default=None,
                    help="shadow mode: tps_controller parameter file(s) of the controller to re-run")
-    p.add_argument("--namespace", default="/uav1", help="shadow: the controller's namespace")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="shadow: override a parameter (YAML value), e.g. --set k_theta=1.5")
-    p.add_argument("--tolerance", type=float, default=1e-6, help="shadow: largest accepted "
-                   "difference per setpoint value (N, rad/s, N m, rad)")
     p.add_argument("--json", default=None, help="shadow: write the full result here")
+    add_options(p, OPTIONS)
     args = p.parse_args(argv)
+    for name, value in parse_options(p, args, OPTIONS).items():
+        setattr(args, name, value)
     if args.rate is not None and not (args.rate >= 0.0 and args.rate < float("inf")):
         p.error(f"--rate {args.rate} must be >= 0 and finite")
     if args.rate is None:
         args.rate = 0.0 if args.clock else 1.0
-    if not 0.0 <= args.wait_for_subscribers <= 3600.0:
-        p.error("--wait-for-subscribers must be in [0, 3600]")
-    if not args.tolerance >= 0.0:
-        p.error("--tolerance must be >= 0")
     return args
 
 
 def shadow_main(args) -> int:
     import yaml
 
-    from tps_control.app.config import ConfigError
+    from tps_shell.params import ConfigError
 
     from tps_sim_bridge.bags.io import BagError
     from tps_sim_bridge.bags.shadow import ShadowError, run, yaml_parameters

@@ -2,8 +2,9 @@
 
 A thin shell (see README, Interface): the session logic -- autopilot state, operations
 answered after COMMAND_ACK, setpoint gating, the failsafe ladder and its stale hold -- is
-``bridge.session.Session``; parameters in bridge.config, encoding in bridge.setpoints /
-bridge.extnav, the pymavlink link in bridge.link, NED conversion in frames_ned. This module
+tps_sim_bridge.mavlink.session.Session; parameters in mavlink.config, encoding in
+mavlink.setpoints / mavlink.extnav, the pymavlink link in mavlink.link, NED conversion in
+mavlink.frames_ned. This module
 subscribes, publishes and times. A setpoint is encoded and sent inside its subscription
 callback (lowest latency); its SET_ATTITUDE_TARGET / SET_POSITION_TARGET time_boot_ms
 carries the setpoint's header stamp in ms (mod 2^32: the measurement it was computed from;
@@ -22,12 +23,11 @@ import sys
 import time
 from typing import List, Optional
 
-from tps_shell import cdr
+from tps_shell import cdr, stamps
 from tps_shell.runtime import (EXIT_BAD_PARAMETER, EXIT_OK, LogThrottle,  # noqa: F401
-                                      create_deferred_service, run_node)
-
+                               create_deferred_service, run_node)
 from tps_sim_bridge.mavlink import commands, extnav, setpoints
-from tps_sim_bridge.mavlink.config import BOOL, DOUBLE, DOUBLE_ARRAY, INT, REQUIRED, SPECS, STRING, ConfigError, load
+from tps_sim_bridge.mavlink.config import SPECS, load
 from tps_sim_bridge.mavlink.link import Link, LinkError, read_signing_key
 from tps_sim_bridge.mavlink.session import Session, SessionConfig
 
@@ -46,31 +46,23 @@ def make_node_class():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import TwistStamped, WrenchStamped
     from nav_msgs.msg import Odometry
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import BatteryState
     from std_msgs.msg import Bool, String
     from std_srvs.srv import Trigger
 
     from tps_sim_bridge.mavlink import frames_ned
 
-    T = Parameter.Type
-    ros_type = {DOUBLE: T.DOUBLE, INT: T.INTEGER, BOOL: T.BOOL, STRING: T.STRING,
-                DOUBLE_ARRAY: T.DOUBLE_ARRAY}
-    sensor_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
-                            history=HistoryPolicy.KEEP_LAST, depth=5)
-    latched = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                         depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    events_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                            depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    from tps_shell import qos
+    from tps_shell.ros_params import declare
+
+    sensor_qos, latched, events_qos = qos.sensor(5), qos.latched(1), qos.latched(50)
 
     class MavlinkBridge(Node):
         def __init__(self, **kwargs):
             super().__init__(NODE_NAME, **kwargs)
-            raw = {s.name: self._declare(s) for s in SPECS}
+            raw = declare(self, SPECS)
             self.cfg = cfg = load(raw)
             key = read_signing_key(cfg.key_file) if cfg.key_file else None
             self.link = Link(cfg["connection.url"], cfg["connection.baud"], cfg["source_system"],
@@ -90,30 +82,6 @@ def make_node_class():
             self._throttle = LogThrottle()
             self._setup_io()
 
-        def _declare(self, s):
-            d = ParameterDescriptor(description=s.description, read_only=True)
-            if s.kind == DOUBLE and s.lo is not None:
-                d.floating_point_range = [FloatingPointRange(from_value=float(s.lo), to_value=float(s.hi))]
-            elif s.kind == INT and s.lo is not None:
-                d.integer_range = [IntegerRange(from_value=int(s.lo), to_value=int(s.hi), step=1)]
-            if s.choices:
-                d.additional_constraints = "one of: " + ", ".join(s.choices)
-            kind = ros_type[s.kind]
-            default = None if s.default is REQUIRED else s.default
-            try:
-                if default is None or s.kind == DOUBLE_ARRAY:   # [] would be typed BYTE_ARRAY
-                    p = self.declare_parameter(s.name, kind, d)
-                else:
-                    p = self.declare_parameter(s.name, default, d)
-            except Exception as err:  # type mismatch or out of range from a YAML file / -p
-                raise ConfigError(s.name, str(err)) from None
-            v = p.value
-            if v is None and s.kind == DOUBLE_ARRAY:
-                v = default
-            if s.kind == DOUBLE and isinstance(v, int) and not isinstance(v, bool):
-                v = float(v)
-            return list(v) if s.kind == DOUBLE_ARRAY and v is not None else v
-
         # -- set-up -------------------------------------------------------------------------
         def _setup_io(self):
             cfg = self.cfg
@@ -132,7 +100,7 @@ def make_node_class():
             self.pub_odom = self.create_publisher(Odometry, "mavlink/odom", sensor_qos)
             self.pub_batt = self.create_publisher(BatteryState, "mavlink/battery", sensor_qos)
             self.pub_failsafe = self.create_publisher(String, "mavlink/failsafe", events_qos)
-            self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.reliable(10))
             s = self.session
             services = {"arm": s.arm, "takeoff": s.takeoff,
                         "disarm": lambda r: s.command(commands.disarm(), r),
@@ -150,7 +118,7 @@ def make_node_class():
             self._heartbeat()
 
         def _now(self) -> float:
-            return self.get_clock().now().nanoseconds * 1e-9
+            return stamps.now_s(self)
 
         def _operation(self, name, start, reply):
             def answer(ok, message):
@@ -361,7 +329,7 @@ def make_node_class():
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``mavlink_bridge``; takes the usual ``--ros-args ...``."""
     MavlinkBridge, _ = make_node_class()
-    return run_node(NODE_NAME, MavlinkBridge, (ConfigError,), args, start_failures={LinkError: EXIT_LINK})
+    return run_node(NODE_NAME, MavlinkBridge, args, start_failures={LinkError: EXIT_LINK})
 
 
 if __name__ == "__main__":

@@ -35,114 +35,46 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from tps_shell import cdr
+from tps_shell import cdr, stamps
+from tps_shell.params import ConfigError
 from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
+from tps_sim_bridge.mocap import params
 from tps_sim_bridge.mocap.checks import JumpLimits, Reject, StampLimits
-from tps_sim_bridge.mocap.frames import UP_AXES, BodyOffset, WorldTransform
+from tps_sim_bridge.mocap.frames import BodyOffset, WorldTransform
 from tps_sim_bridge.mocap.tracker import (BodyTracker, Estimate, RawPose, State,
                                           TrackerConfig)
 from tps_sim_bridge.mocap.velocity_filter import FilterParams
 
 NODE_NAME = 'mocap_ingest'
-SOURCES = ('topic', 'qualisys', 'libmotioncapture')
+SOURCES = params.SOURCES
 OK, WARN, ERROR = 0, 1, 2
-
-
-class BadParameter(Exception):
-    """A parameter has an invalid value; the message starts with the parameter's name."""
-
-    def __init__(self, name: str, reason: str):
-        super().__init__(f"invalid parameter '{name}': {reason}")
-        self.name = name
-
-
-# name, default, description, (low, high) or None. Doubles must be > low when low is 0.
-_DOUBLES = [
-    ('latency_s', 0.0, 'subtracted from the stamp: topic = driver stamps at receipt; '
-     'libmotioncapture = receipt-to-capture latency; qualisys = minimum QTM->node delay', (0.0, 1.0)),
-    ('stale_timeout_s', 0.1, 'a body with no accepted frame for this long is stale', (0.0, 10.0)),
-    ('max_speed', 10.0, 'jump limit: fastest physically possible speed (m/s)', (0.0, 1000.0)),
-    ('max_angular_rate', 20.0, 'jump limit: fastest rotation (rad/s)', (0.0, 1000.0)),
-    ('position_jump_tolerance_m', 0.01, 'added to max_speed*dt (noise allowance, m)', (0.0, 10.0)),
-    ('attitude_jump_tolerance_rad', 0.05, 'added to max_angular_rate*dt (rad)', (0.0, 3.2)),
-    ('future_tolerance_s', 0.05, 'stamps later than now + this are dropped (s)', (0.0, 10.0)),
-    ('max_age_s', 0.5, 'frames older than this on arrival are dropped (s)', (0.0, 3600.0)),
-    ('quaternion_norm_tolerance', 0.01, 'max | |q| - 1 |, else the frame is dropped', (0.0, 0.5)),
-    ('position_noise_m', 0.0005, 'filter: std of measured position (m)', (0.0, 1.0)),
-    ('jerk_psd', 1000.0, 'filter: white-jerk PSD (m^2/s^5); larger = less lag, more noise',
-     (0.0, 1e9)),
-    ('attitude_noise_rad', 0.002, 'filter: std of measured attitude per axis (rad)', (0.0, 1.0)),
-    ('angular_jerk_psd', 1000.0, 'filter: angular white-jerk PSD (rad^2/s^5)', (0.0, 1e9)),
-    ('diagnostics_period_s', 1.0, 'diagnostics publication period (s)', (0.0, 3600.0)),
-    ('tracking_lost_period_s', 1.0, 'tracking_lost re-publication period (s)', (0.0, 3600.0)),
-    ('unknown_scan_period_s', 5.0, 'topic source: period of the scan for pose topics of '
-     'bodies not in bodies (s)', (0.0, 3600.0)),
-    ('reconnect_period_s', 1.0, 'qualisys/libmotioncapture: retry period (s)', (0.0, 3600.0)),
-]
-_INTS = [
-    ('recovery_frames', 10, 'consecutive accepted frames before a body counts as tracked',
-     (1, 100000)),
-    ('qualisys.port', 22223, 'QTM RT port (22223: little-endian protocol)', (1, 65535)),
-]
-_STRINGS = [
-    ('source', 'topic', 'topic | qualisys | libmotioncapture'),
-    ('input_topic_format', '/mocap/{body}/pose', 'topic source: PoseStamped topic per body, '
-     '{body} = the body name'),
-    ('world_frame_id', 'world', 'header.frame_id of the odometry (world ENU)'),
-    ('up_axis', 'z', "vertical axis of the mocap world: 'z' or 'y' (Y-up systems)"),
-    ('qualisys.host', '127.0.0.1', 'address of the computer running QTM'),
-    ('qualisys.version', '1.25', 'RT protocol version requested from QTM'),
-    ('qualisys.frames', 'allframes', "QTM StreamFrames rate: 'allframes', 'frequency:n', "
-     "'frequencydivisor:n'"),
-    ('libmotioncapture.type', 'mock', 'libmotioncapture backend: vicon, optitrack, qualisys, '
-     'vrpn, nokov, mock, ...'),
-]
-_ARRAYS = [
-    ('world_rotation_rpy', [0.0, 0.0, 0.0], 'fixed rotation mocap(after up_axis)->world, '
-     'roll pitch yaw (rad, R = Rz Ry Rx)'),
-    ('world_offset', [0.0, 0.0, 0.0], 'world position of the mocap origin (m)'),
-]
-
-
-def _ros():
-    import rclpy
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                    ParameterType)
-    return rclpy, Node, Parameter, FloatingPointRange, IntegerRange, ParameterDescriptor, \
-        ParameterType
 
 
 def make_node_class():
     """Build the node class (deferred: importing this module needs no rclpy)."""
-    (rclpy, Node, Parameter, FloatingPointRange, IntegerRange, ParameterDescriptor,
-     ParameterType) = _ros()
+    import rclpy
+    from rclpy.node import Node
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import Odometry
-    from rclpy.exceptions import ParameterException, ParameterUninitializedException
     from rclpy.expand_topic_name import expand_topic_name
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                           qos_profile_sensor_data)
     from rclpy.validate_full_topic_name import validate_full_topic_name
     from std_msgs.msg import Bool
+
+    from tps_shell import qos
+    from tps_shell.ros_params import load
 
     # depth 10, not 1: with keep-last-1 a change published right after the periodic message
     # replaces it before a slow reader acknowledged it, and the reader (a bag recorder)
     # reports a lost sample; a depth-1 subscriber still gets only the latest
-    latched = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST, depth=10)
-    diag_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                          history=HistoryPolicy.KEEP_LAST, depth=10)
+    latched, diag_qos, sensor_qos = qos.latched(10), qos.reliable(10), qos.sensor(5)
 
     class MocapIngestNode(Node):
         def __init__(self, **kwargs):
             super().__init__(NODE_NAME, **kwargs)
-            self.p = self._declare_and_validate()
+            self.p = params.check(load(self, params.SPECS))
             self.source = self.p['source']
-            now_ns = self.get_clock().now().nanoseconds
+            now_ns = stamps.now_ns(self)
             self._epoch_ns = now_ns - now_ns % 1_000_000_000   # float seconds stay exact
             self.trackers: Dict[str, BodyTracker] = {}
             self.odom_pubs, self.lost_pubs, self.child_frames = {}, {}, {}
@@ -158,7 +90,7 @@ def make_node_class():
                     offset=self._body_offset(body), **cfg_common))
                 odom_topic = self._topic(f'{ns}/odom', 'output_namespaces')
                 self.odom_pubs[body] = self.create_publisher(Odometry, odom_topic,
-                                                             qos_profile_sensor_data)
+                                                             sensor_qos)
                 self.lost_pubs[body] = self.create_publisher(
                     Bool, self._topic(f'{ns}/tracking_lost', 'output_namespaces'), latched)
                 self.child_frames[body] = f"{ns.strip('/')}/base_link"
@@ -181,85 +113,13 @@ def make_node_class():
             return run
 
         # -- parameters ---------------------------------------------------------------
-        def _declare(self, name, default, ptype, description, rng=None):
-            d = ParameterDescriptor(name=name, type=ptype, description=description,
-                                    read_only=True)
-            if rng is not None and ptype == ParameterType.PARAMETER_DOUBLE:
-                d.floating_point_range = [FloatingPointRange(
-                    from_value=float(rng[0]), to_value=float(rng[1]), step=0.0)]
-                low = '<=' if name == 'latency_s' else '<'
-                d.additional_constraints = f'{rng[0]} {low} value <= {rng[1]}'
-            elif rng is not None and ptype == ParameterType.PARAMETER_INTEGER:
-                d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
-            try:
-                value = self.declare_parameter(name, default, d).value
-            except ParameterException as e:   # wrong type, outside the range
-                reason = str(e)
-                if reason.endswith(f': {name}'):
-                    reason = reason[:-len(name) - 2]
-                raise BadParameter(name, reason) from None
-            return value
-
-        def _declare_and_validate(self) -> dict:
-            T = ParameterType
-            p = {}
-            for name, default, desc, rng in _DOUBLES:
-                p[name] = v = self._declare(name, default, T.PARAMETER_DOUBLE, desc, rng)
-                if not math.isfinite(v) or (v <= 0.0 and name != 'latency_s'):
-                    raise BadParameter(name, f'{v} must be finite and > 0')
-            for name, default, desc, rng in _INTS:
-                p[name] = self._declare(name, default, T.PARAMETER_INTEGER, desc, rng)
-            for name, default, desc in _STRINGS:
-                p[name] = self._declare(name, default, T.PARAMETER_STRING, desc)
-            for name, default, desc in _ARRAYS:
-                p[name] = v = self._declare(name, default, T.PARAMETER_DOUBLE_ARRAY, desc)
-                if len(v) != 3 or not all(math.isfinite(x) for x in v):
-                    raise BadParameter(name, f'needs 3 finite numbers, got {list(v)}')
-            p['bodies'] = self._declare(
-                'bodies', Parameter.Type.STRING_ARRAY, T.PARAMETER_STRING_ARRAY,
-                'rigid-body names as the mocap system names them (required)') or []
-            p['output_namespaces'] = self._declare(
-                'output_namespaces', Parameter.Type.STRING_ARRAY, T.PARAMETER_STRING_ARRAY,
-                'output namespace per body (same length as bodies; empty = body names)') \
-                or list(p['bodies'])
-            p['libmotioncapture.options'] = self._declare(
-                'libmotioncapture.options', [''], T.PARAMETER_STRING_ARRAY,
-                "libmotioncapture options as 'key=value' (hostname=..., rigid_bodies=...)")
-            if p['source'] not in SOURCES:
-                raise BadParameter('source', f"{p['source']!r} is not one of {SOURCES}")
-            if p['up_axis'] not in UP_AXES:
-                raise BadParameter('up_axis', f"{p['up_axis']!r} is not one of {UP_AXES}")
-            bodies = p['bodies']
-            if not bodies:
-                raise BadParameter('bodies', 'missing or empty: name at least one rigid body')
-            if len(set(bodies)) != len(bodies) or not all(b.strip() == b and b for b in bodies):
-                raise BadParameter('bodies', f'names must be unique, non-empty, without '
-                                   f'surrounding spaces: {bodies}')
-            if len(p['output_namespaces']) != len(bodies):
-                raise BadParameter('output_namespaces', f"{len(p['output_namespaces'])} "
-                                   f'entries for {len(bodies)} bodies')
-            if p['source'] == 'topic' and '{body}' not in p['input_topic_format']:
-                raise BadParameter('input_topic_format', "must contain '{body}'")
-            opts = {}
-            for kv in p['libmotioncapture.options']:
-                if kv == '':
-                    continue
-                k, sep, v = kv.partition('=')
-                if not sep or not k:
-                    raise BadParameter('libmotioncapture.options', f"{kv!r} is not 'key=value'")
-                opts[k] = v
-            p['libmotioncapture.options'] = opts
-            return p
-
         def _body_offset(self, body: str) -> BodyOffset:
-            name = f'body_offset.{body}'
-            v = self._declare(name, [0.0] * 6, ParameterType.PARAMETER_DOUBLE_ARRAY,
-                              f'base_link pose in the rigid body {body!r}: [x, y, z (m), '
-                              'roll, pitch, yaw (rad)]')
+            spec = params.body_offset_spec(body)
+            name, v = spec.name, load(self, [spec])[spec.name]
             try:
                 return BodyOffset.from_xyz_rpy(v)
             except ValueError as e:
-                raise BadParameter(name, str(e)) from None
+                raise ConfigError(name, str(e)) from None
 
         def _tracker_config_common(self) -> dict:
             p = self.p
@@ -267,7 +127,7 @@ def make_node_class():
                 world = WorldTransform.from_params(p['up_axis'], p['world_rotation_rpy'],
                                                    p['world_offset'])
             except ValueError as e:
-                raise BadParameter('world_rotation_rpy', str(e)) from None
+                raise ConfigError('world_rotation_rpy', str(e)) from None
             return dict(
                 world=world,
                 stamps=StampLimits(p['future_tolerance_s'], p['max_age_s']),
@@ -287,13 +147,13 @@ def make_node_class():
                 full = expand_topic_name(name, self.get_name(), self.get_namespace())
                 validate_full_topic_name(full)
             except Exception as e:
-                raise BadParameter(param, f'{name!r} is not a valid topic name: {e}') from None
+                raise ConfigError(param, f'{name!r} is not a valid topic name: {e}') from None
             return full
 
         # -- sources ------------------------------------------------------------------
         def now_s(self) -> float:
             """Node clock (honours use_sim_time) in seconds since the node's epoch."""
-            return (self.get_clock().now().nanoseconds - self._epoch_ns) * 1e-9
+            return (stamps.now_ns(self) - self._epoch_ns) * 1e-9
 
         def _start_source(self, PoseStamped):
             p = self.p
@@ -305,7 +165,7 @@ def make_node_class():
                     # conversion was most of this node's cost at 200 Hz)
                     self._subs.append(self.create_subscription(
                         PoseStamped, topic, lambda m, b=body: self._on_pose(b, m),
-                        qos_profile_sensor_data, raw=True))
+                        sensor_qos, raw=True))
                 pattern = re.escape(self._topic(fmt.replace('{body}', 'BODY'),
                                                 'input_topic_format'))
                 self._unknown_re = re.compile(pattern.replace('BODY', '([^/]+)') + '$')
@@ -467,7 +327,7 @@ def _body_status(body: str, t: BodyTracker, now: float, source: str, DiagnosticS
 def main(args: Optional[List[str]] = None) -> int:
     """Console script ``mocap_ingest``; accepts the usual ``--ros-args ...``."""
     MocapIngestNode, _ = make_node_class()
-    return run_node(NODE_NAME, MocapIngestNode, (BadParameter,), args)
+    return run_node(NODE_NAME, MocapIngestNode, args)
 
 
 if __name__ == '__main__':

@@ -38,6 +38,7 @@ import time
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence
 
+from tps_shell.params import DOUBLE, INT, STRING, ConfigError, ParamSpec
 from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, StopSignals, run_node  # noqa: F401
 
 NODE_NAME = 'tps_ping'
@@ -143,38 +144,34 @@ def topic_names(prefix: str) -> tuple:
 # imperative shell
 # --------------------------------------------------------------------------------------
 
-class BadParameter(Exception):
-    """A parameter has an invalid value; the message starts with the parameter's name."""
-
-    def __init__(self, name: str, reason: str):
-        super().__init__(f"invalid parameter '{name}': {reason}")
-        self.name = name
-
-
-def _ros():
-    """Import rclpy lazily so the pure functions above import without a ROS stack."""
-    import rclpy
-    from geometry_msgs.msg import PointStamped
-    from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,
-                                    ParameterDescriptor, ParameterType)
-    from rclpy.node import Node
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
-                           ReliabilityPolicy)
-    return (rclpy, Node, PointStamped, ParameterDescriptor, ParameterType,
-            FloatingPointRange, IntegerRange, QoSProfile, ReliabilityPolicy,
-            HistoryPolicy, DurabilityPolicy)
+SPECS = (
+    ParamSpec('role', STRING, "'ping' sends and measures, 'pong' echoes", 'ping', choices=ROLES),
+    ParamSpec('topic_prefix', STRING, "prefix of the topics <prefix>/ping and <prefix>/pong; '' = "
+              "node-relative 'ping'/'pong', so '-r __ns:=/uav1' gives /uav1/ping", ''),
+    ParamSpec('rate_hz', DOUBLE, 'pings per second (ping role)', 10.0, 0.0, 1000.0, lo_open=True),
+    ParamSpec('count', INT, 'number of pings before exiting, 0 = until SIGINT/SIGTERM', 10, 0,
+              10_000_000),
+    ParamSpec('payload', STRING, 'string carried in header.frame_id and echoed back (at most '
+              '65000 characters)', 'tps_lab'),
+    ParamSpec('discovery_timeout_s', DOUBLE, 'ping gives up (exit 3) if no pong is matched within '
+              'this time (s)', 10.0, 0.0, 3600.0, lo_open=True),
+    ParamSpec('reply_timeout_s', DOUBLE, 'after the last ping, wait this long (s) for outstanding '
+              'echoes', 2.0, 0.0, 3600.0),
+)
 
 
 def make_node_class():
     """Build the node class (deferred so that importing this module needs no rclpy)."""
-    (rclpy, Node, PointStamped, ParameterDescriptor, ParameterType, FloatingPointRange,
-     IntegerRange, QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy) = _ros()
-    from rclpy.validate_full_topic_name import validate_full_topic_name
+    import rclpy
+    from geometry_msgs.msg import PointStamped
     from rclpy.expand_topic_name import expand_topic_name
+    from rclpy.node import Node
+    from rclpy.validate_full_topic_name import validate_full_topic_name
 
-    qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                     history=HistoryPolicy.KEEP_LAST, depth=10,
-                     durability=DurabilityPolicy.VOLATILE)
+    from tps_shell import qos as qos_profiles
+    from tps_shell.ros_params import load
+
+    qos = qos_profiles.reliable(10)
 
     class PingNode(Node):
         """Ping or pong side of the round-trip check; see the module docstring."""
@@ -189,7 +186,7 @@ def make_node_class():
                     full = expand_topic_name(t, self.get_name(), self.get_namespace())
                     validate_full_topic_name(full)
                 except Exception as e:  # ValueError, InvalidTopicNameException
-                    raise BadParameter('topic_prefix',
+                    raise ConfigError('topic_prefix',
                                        f'{self.topic_prefix!r} gives no valid topic name '
                                        f'({t!r}): {e}') from None
                 full_names.append(full)
@@ -214,64 +211,12 @@ def make_node_class():
 
         # -- parameters ---------------------------------------------------------------
         def _declare_and_validate(self):
-            from rclpy.exceptions import ParameterException
-
-            def declare(name, default, ptype, description, constraints='', rng=None):
-                d = ParameterDescriptor(name=name, type=ptype, description=description,
-                                        additional_constraints=constraints,
-                                        read_only=True)
-                if isinstance(rng, FloatingPointRange):
-                    d.floating_point_range = [rng]
-                elif isinstance(rng, IntegerRange):
-                    d.integer_range = [rng]
-                try:
-                    return self.declare_parameter(name, default, d).value
-                except ParameterException as e:   # wrong type, outside the range
-                    reason = str(e)
-                    if reason.endswith(f': {name}'):  # rclpy appends the name again
-                        reason = reason[:-len(name) - 2]
-                    raise BadParameter(name, reason) from None
-
-            T = ParameterType
-            self.role = declare('role', 'ping', T.PARAMETER_STRING,
-                                "'ping' sends and measures, 'pong' echoes",
-                                "one of 'ping', 'pong'")
-            self.topic_prefix = declare(
-                'topic_prefix', '', T.PARAMETER_STRING,
-                "prefix of the topics <prefix>/ping and <prefix>/pong; '' = node-relative "
-                "'ping'/'pong', so '-r __ns:=/uav1' gives /uav1/ping",
-                'a valid ROS topic name fragment')
-            self.rate_hz = declare('rate_hz', 10.0, T.PARAMETER_DOUBLE,
-                                   'pings per second (ping role)', '0 < rate_hz <= 1000',
-                                   FloatingPointRange(from_value=0.0, to_value=1000.0,
-                                                      step=0.0))
-            self.count = declare('count', 10, T.PARAMETER_INTEGER,
-                                 'number of pings before exiting, 0 = until SIGINT/SIGTERM',
-                                 '0 <= count <= 10000000',
-                                 IntegerRange(from_value=0, to_value=10_000_000, step=1))
-            self.payload = declare('payload', 'tps_lab', T.PARAMETER_STRING,
-                                   'string carried in header.frame_id and echoed back',
-                                   'at most 65000 characters')
-            self.discovery_timeout_s = declare(
-                'discovery_timeout_s', 10.0, T.PARAMETER_DOUBLE,
-                'ping gives up (exit 3) if no pong is matched within this time (s)',
-                '0 < discovery_timeout_s <= 3600',
-                FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0))
-            self.reply_timeout_s = declare(
-                'reply_timeout_s', 2.0, T.PARAMETER_DOUBLE,
-                'after the last ping, wait this long (s) for outstanding echoes',
-                '0 <= reply_timeout_s <= 3600',
-                FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0))
-            # checks the descriptor ranges cannot express (exclusive bounds, enums)
-            if self.role not in ROLES:
-                raise BadParameter('role', f"{self.role!r} is not one of 'ping', 'pong'")
-            if not (0.0 < self.rate_hz <= 1000.0) or not math.isfinite(self.rate_hz):
-                raise BadParameter('rate_hz', f'{self.rate_hz} is not in (0, 1000]')
-            if not (0.0 < self.discovery_timeout_s <= 3600.0):
-                raise BadParameter('discovery_timeout_s',
-                                   f'{self.discovery_timeout_s} is not in (0, 3600]')
+            v = load(self, SPECS)
+            for name in ('role', 'topic_prefix', 'rate_hz', 'count', 'payload',
+                         'discovery_timeout_s', 'reply_timeout_s'):
+                setattr(self, name, v[name])
             if len(self.payload) > 65000:
-                raise BadParameter('payload', f'{len(self.payload)} characters > 65000')
+                raise ConfigError('payload', f'{len(self.payload)} characters > 65000')
 
         # -- callbacks ----------------------------------------------------------------
         def _on_ping(self, msg):
@@ -369,7 +314,7 @@ def main(args: Optional[List[str]] = None) -> int:
     def body(node, executor, sig):
         return (_run_pong if node.role == 'pong' else _run_ping)(node, executor, sig)
 
-    return run_node(NODE_NAME, PingNode, (BadParameter,), args, body)
+    return run_node(NODE_NAME, PingNode, args, body)
 
 
 if __name__ == '__main__':

@@ -27,127 +27,37 @@ from typing import List, Optional
 
 import numpy as np
 
-from tps_shell import cdr
 from tps_control.geometry import rot_to_quat, rot_z
+from tps_shell import cdr
+from tps_shell.params import ConfigError
 from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
 from tps_sim_bridge.autopilot.copter import PARAM_SPECS, Copter, CopterConfig
-from tps_sim_bridge.autopilot.inner_loops import ATTITUDE_MODELS, AttitudeRateController, InnerLoopParams, ThrustMap
+from tps_sim_bridge.autopilot.inner_loops import AttitudeRateController, InnerLoopParams, ThrustMap
 from tps_sim_bridge.autopilot.pos_control import PosControlParams
 from tps_sim_bridge.autopilot.telemetry import DEFAULT_RATES_HZ, Telemetry
-from tps_sim_bridge.plant.realism import parse_push
-from tps_sim_bridge.sil.simulated_mocap import MocapConfig, SimulatedMocap, parse_occlusion
+from tps_sim_bridge.sil import plant_params
+from tps_sim_bridge.sil.simulated_mocap import MocapConfig, SimulatedMocap
 
 NODE_NAME = 'sil_plant'
 _ZERO36 = (0.0,) * 36
 
 
-class BadParameter(Exception):
-    def __init__(self, name: str, reason: str):
-        super().__init__(f"invalid parameter '{name}': {reason}")
-        self.name = name
-
-
-# name, default, description, (low, high)
-_DOUBLES = [
-    ('real_time_factor', 1.0, 'sim seconds per wall second (0 = as fast as possible)', (0.0, 1000.0)),
-    ('clock_rate_hz', 100.0, '/clock publication rate in sim time (Hz); every node takes each one', (1.0, 20000.0)),
-    ('initial_time_s', 1.0, 'sim time at start (s); > 0 so no stamp is the "unset" zero', (0.0, 1e9)),
-    ('vehicle.mass', 1.442, 'vehicle mass (kg)', (0.01, 1000.0)),
-    ('vehicle.thrust_max', 28.29, 'collective thrust at full throttle (N)', (0.01, 1e5)),
-    ('vehicle.thrust_expo', 0.65, "the motors' true thrust-curve expo (ArduPilot model)", (-1.0, 1.0)),
-    ('vehicle.initial_yaw', 0.0, 'initial heading (rad, ENU)', (-math.pi, math.pi)),
-    ('inner.rate_imax', 20.0, 'rate integrator limit (rad/s^2)', (0.0, 1e4)),
-    ('inner.k_theta_bar', 5.0, 'first-order attitude model gain of (2.5.26) (1/s)', (0.0, 1e3)),
-    ('mavlink.ext_nav_timeout_s', 0.3, 'external nav counts as healthy this long after a sample (s)', (0.0, 10.0)),
-    ('mocap.rate_hz', 200.0, 'capture rate (Hz)', (100.0, 500.0)),
-    ('mocap.latency_s', 0.005, 'mean capture-to-publication latency (s)', (0.0, 1.0)),
-    ('mocap.jitter_s', 0.0005, 'std of the latency (s)', (0.0, 1.0)),
-    ('mocap.position_noise_m', 0.0005, 'position noise std per axis (m)', (0.0, 1.0)),
-    ('mocap.attitude_noise_rad', 0.002, 'attitude noise std per body axis (rad)', (0.0, 1.0)),
-    ('mocap.dropout_prob', 0.0, 'probability a body is missing from a frame', (0.0, 1.0)),
-    ('battery.voltage_v', 16.0, 'battery voltage reported (V)', (0.0, 100.0)),
-    ('battery.capacity_mah', 5000.0, 'battery capacity (mAh)', (0.0, 1e6)),
-    ('battery.hover_current_a', 15.0, 'current at hover thrust (A)', (0.0, 1e4)),
-    ('load.mass', 0.144, "load mass (kg), system 'slung_load'", (1e-4, 100.0)),
-    ('load.cable_length', 0.5, "cable length (m), system 'slung_load'", (0.01, 100.0)),
-    ('realism.motor_time_constant', 0.0, 'first-order motor lag on thrust and torque (s; 0 = none)', (0.0, 1.0)),
-    ('realism.thrust_disturbance', 0.0, 'constant thrust disturbance b along body z (N; may be < 0)', (-100.0, 100.0)),
-    ('realism.wind_drag', 0.0, 'drag coefficient of the vehicle for wind (N s/m; 0 = no wind)', (0.0, 100.0)),
-    ('lock_step.delay_s', 0.010, 'lock-step: mocap capture -> setpoint applied (sim s)', (0.0, 1.0)),
-    ('lock_step.lead_s', 0.050, 'lock-step: how far past an unanswered frame the plant runs while no '
-     'setpoints flow (sim s; above the bridge\'s external-nav period)', (0.0, 10.0)),
-    ('lock_step.timeout_s', 0.5, 'lock-step: wall seconds to wait for the chain before going on '
-     '(counted)', (0.0, 60.0)),
-]
-_ZERO_OK = {'real_time_factor', 'initial_time_s', 'vehicle.thrust_expo', 'vehicle.initial_yaw',
-            'mocap.latency_s', 'mocap.jitter_s', 'mocap.position_noise_m', 'mocap.attitude_noise_rad',
-            'mocap.dropout_prob', 'battery.hover_current_a', 'realism.motor_time_constant',
-            'realism.thrust_disturbance', 'realism.wind_drag'}
-_SIGNED = {'realism.thrust_disturbance'}
-_INTS = [
-    ('physics_rate_hz', 1200, 'fixed physics step rate (Hz)', (1000, 20000)),
-    ('autopilot_rate_hz', 400, 'autopilot loop rate; must divide physics_rate_hz (Hz)', (50, 4000)),
-    ('seed', 0, 'random seed (mocap noise, dropouts, jitter)', (0, 2 ** 31 - 1)),
-    ('mavlink.tcp_port', 5760, 'MAVLink TCP server port (0 = any free port, printed)', (0, 65535)),
-    ('mavlink.sysid', 1, 'MAVLink system id', (1, 255)),
-    ('mavlink.compid', 1, 'MAVLink component id', (1, 255)),
-]
-_STRINGS = [
-    ('backend', 'model', "physics engine: 'model' (thesis models) or another registered backend"),
-    ('system', 'quadrotor', "vehicle system of the backend, e.g. 'quadrotor'"),
-    ('vehicle_name', 'uav1', 'name of the vehicle body (mocap/ground-truth topics)'),
-    ('world_frame_id', 'world', 'frame of poses and odometry (world ENU)'),
-    ('mocap.topic_format', '/mocap/{body}/pose', 'PoseStamped topic per body; {body} = name'),
-    ('ground_truth_topic_format', '/{body}/ground_truth', 'Odometry topic per body'),
-    ('mavlink.tcp_host', '127.0.0.1', 'address the MAVLink TCP server binds'),
-    ('mavlink.udp_out', '', "optional 'host:port' ground-station UDP link ('' = none)"),
-    ('inner.attitude_model', 'pid', "attitude loop: 'pid' or 'first_order' ((2.5.26))"),
-]
-_BOOLS = [('lock_step.enabled', False,
-           'lock-step with the node chain (tps_sim_bridge.sil.lockstep): the plant waits for the '
-           'setpoint of each mocap frame and applies it at capture + lock_step.delay_s'),
-          ('mavlink.require_external_nav', True,
-           'arming/position need EK3_SRC1_POSXY=6 and fresh VISION_POSITION_ESTIMATE/ODOMETRY'),
-          ('realism.battery_sag', False,
-           'a sagging LiPo (plant.realism.BatteryParams, battery.capacity_mah) scales thrust and is reported')]
-_ARRAYS = [
-    ('vehicle.inertia', [0.0347563, 0.0458929, 0.0977], 'principal inertia (kg m^2)'),
-    ('vehicle.torque_max', [2.0, 2.0, 0.5], 'body torque limits (N m)'),
-    ('vehicle.initial_position', [0.0, 0.0, 0.0], 'initial position (m, ENU)'),
-    ('inner.ang_p', [4.5, 4.5, 4.5], 'attitude P gains (rad/s per rad), like ATC_ANG_*_P'),
-    ('inner.rate_p', [25.0, 25.0, 10.0], 'rate loop P (1/s)'),
-    ('inner.rate_i', [10.0, 10.0, 2.0], 'rate loop I (1/s^2)'),
-    ('inner.rate_d', [0.0, 0.0, 0.0], 'rate loop D (-)'),
-    ('inner.rate_max', [6.0, 6.0, 3.0], 'body-rate limits (rad/s)'),
-    ('load.initial_offset', [0.0, 0.0, 0.0], 'load start relative to the vehicle (m, ENU); inside L = slack'),
-    ('realism.wind_mean', [0.0, 0.0, 0.0], 'mean wind velocity (m/s, world ENU)'),
-]
-
-
-def _ros():
-    import rclpy
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-    from rclpy.node import Node
-    return rclpy, Node, FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-
-
 def make_node_class():
-    rclpy, Node, FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType = _ros()
+    import rclpy
+    from rclpy.node import Node
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import Odometry
-    from rclpy.exceptions import ParameterException
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    sensor_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10)
-    # best effort: every node reads /clock (rclpy's TimeSource subscribes best effort) and only the
-    # newest value matters; a reliable writer kept and acknowledged each one for every reader
-    clock_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
+    from tps_shell import qos
+    from tps_shell.ros_params import load
+
+    sensor_qos, clock_qos = qos.sensor(10), qos.clock()
 
     class SilPlantNode(Node):
         def __init__(self, **kwargs):
             super().__init__(NODE_NAME, **kwargs)
-            self.p = self._declare_all()
+            self.p = plant_params.check(load(self, plant_params.specs()))
             self.plant = self._build_plant()
             self.clock_pub = self.create_publisher(Clock, '/clock', clock_qos)
             self.mocap_pubs, self.truth_pubs = {}, {}
@@ -163,75 +73,6 @@ def make_node_class():
             self._truth_subs = {}
             self._next_clock = self.plant.t
             self._events_seen = 0
-
-        # -- parameters -------------------------------------------------------------
-        def _declare(self, name, default, ptype, description, rng=None):
-            d = ParameterDescriptor(name=name, type=ptype, description=description, read_only=True)
-            if rng is not None and ptype == ParameterType.PARAMETER_DOUBLE:
-                d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]), step=0.0)]
-            elif rng is not None and ptype == ParameterType.PARAMETER_INTEGER:
-                d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
-            try:
-                return self.declare_parameter(name, default, d).value
-            except ParameterException as e:
-                raise BadParameter(name, str(e)) from None
-
-        def _declare_all(self) -> dict:
-            T = ParameterType
-            p = {}
-            for name, default, desc, rng in _DOUBLES:
-                p[name] = v = self._declare(name, default, T.PARAMETER_DOUBLE, desc, rng)
-                if not math.isfinite(v) or (v <= 0.0 and name not in _ZERO_OK) or (v < 0.0 and name not in _SIGNED):
-                    raise BadParameter(name, f'{v} must be finite and > 0')
-            for name, default, desc, rng in _INTS:
-                p[name] = self._declare(name, default, T.PARAMETER_INTEGER, desc, rng)
-            for name, default, desc in _STRINGS:
-                p[name] = self._declare(name, default, T.PARAMETER_STRING, desc)
-            for name, default, desc in _BOOLS:
-                p[name] = self._declare(name, default, T.PARAMETER_BOOL, desc)
-            for name, default, desc in _ARRAYS:
-                p[name] = v = self._declare(name, default, T.PARAMETER_DOUBLE_ARRAY, desc)
-                if len(v) != 3 or not all(math.isfinite(x) for x in v):
-                    raise BadParameter(name, f'needs 3 finite numbers, got {list(v)}')
-            p['mocap.occlusions'] = self._declare(
-                'mocap.occlusions', [''], T.PARAMETER_STRING_ARRAY,
-                "occlusion windows 'body t_start t_end' (sim s; body '*' = all)")
-            p['realism.pushes'] = self._declare(
-                'realism.pushes', [''], T.PARAMETER_STRING_ARRAY,
-                "impulses 't body ix iy iz' (sim s, body name, N s world ENU)")
-            for k, (default, mtype) in PARAM_SPECS.items():
-                name = f'ardupilot.{k}'
-                p[name] = v = self._declare(name, float(default), T.PARAMETER_DOUBLE,
-                                            f'initial value of the ArduPilot parameter {k}')
-                if not math.isfinite(v):
-                    raise BadParameter(name, f'{v} is not finite')
-            for k, default in DEFAULT_RATES_HZ.items():
-                name = f'telemetry.{k}_hz'
-                p[name] = self._declare(name, default, T.PARAMETER_DOUBLE,
-                                        f'initial rate of {k} (Hz; 0 = off until requested)', (0.0, 500.0))
-            if p['physics_rate_hz'] % p['autopilot_rate_hz']:
-                raise BadParameter('autopilot_rate_hz', f"{p['autopilot_rate_hz']} does not divide "
-                                   f"physics_rate_hz {p['physics_rate_hz']}")
-            if p['inner.attitude_model'] not in ATTITUDE_MODELS:
-                raise BadParameter('inner.attitude_model', f"{p['inner.attitude_model']!r} not in {ATTITUDE_MODELS}")
-            for name in ('mocap.topic_format', 'ground_truth_topic_format'):
-                if '{body}' not in p[name]:
-                    raise BadParameter(name, "must contain '{body}'")
-            if not p['vehicle_name'] or '/' in p['vehicle_name']:
-                raise BadParameter('vehicle_name', f"{p['vehicle_name']!r} must be a non-empty name")
-            try:
-                p['mocap.occlusions'] = tuple(parse_occlusion(s) for s in p['mocap.occlusions'] if s.strip())
-            except ValueError as e:
-                raise BadParameter('mocap.occlusions', str(e)) from None
-            try:
-                p['realism.pushes'] = tuple(parse_push(s) for s in p['realism.pushes'] if s.strip())
-            except ValueError as e:
-                raise BadParameter('realism.pushes', str(e)) from None
-            hover = p['vehicle.mass'] * 9.81 / p['vehicle.thrust_max']
-            if hover >= 1.0:
-                raise BadParameter('vehicle.thrust_max', f"{p['vehicle.thrust_max']} N cannot lift "
-                                   f"{p['vehicle.mass']} kg")
-            return p
 
         def _build_plant(self):
             from tps_sim_bridge.plant.backends import make_backend
@@ -252,7 +93,7 @@ def make_node_class():
             try:
                 backend = make_backend(p['backend'], p['system'], **kwargs)
             except (ValueError, TypeError) as e:
-                raise BadParameter('backend', str(e)) from None
+                raise ConfigError('backend', str(e)) from None
             backend.t = p['initial_time_s']  # start the sim clock there
             wind = None
             if p['realism.wind_drag'] > 0.0:
@@ -263,7 +104,7 @@ def make_node_class():
                     motor_time_constant=p['realism.motor_time_constant'], battery=pack,
                     thrust_disturbance=p['realism.thrust_disturbance'], wind=wind, pushes=p['realism.pushes']))
             except ValueError as e:
-                raise BadParameter('realism', str(e)) from None
+                raise ConfigError('realism', str(e)) from None
             ap_params = {k: p[f'ardupilot.{k}'] for k in PARAM_SPECS}
             copter = Copter(CopterConfig(sysid=p['mavlink.sysid'], compid=p['mavlink.compid'],
                                          require_external_nav=p['mavlink.require_external_nav'],
@@ -279,7 +120,7 @@ def make_node_class():
                     rate_imax=p['inner.rate_imax'], rate_max=np.array(p['inner.rate_max']),
                     attitude_model=p['inner.attitude_model'], k_theta_bar=p['inner.k_theta_bar']))
             except ValueError as e:
-                raise BadParameter('inner', str(e)) from None
+                raise ConfigError('inner', str(e)) from None
             bodies = list(backend.body_poses())
             mocap = SimulatedMocap(MocapConfig(
                 rate_hz=p['mocap.rate_hz'], latency_s=p['mocap.latency_s'], jitter_s=p['mocap.jitter_s'],
@@ -292,12 +133,12 @@ def make_node_class():
                 link = MavlinkLink(p['mavlink.tcp_host'], p['mavlink.tcp_port'], p['mavlink.udp_out'],
                                    p['mavlink.sysid'], p['mavlink.compid'])
             except ValueError as e:
-                raise BadParameter('mavlink.udp_out', str(e)) from None
+                raise ConfigError('mavlink.udp_out', str(e)) from None
             lockstep = None
             if p['lock_step.enabled']:
                 from tps_sim_bridge.sil.lockstep import LockStep, LockStepConfig
                 if p['lock_step.delay_s'] < p['mocap.latency_s'] + 3 * p['mocap.jitter_s']:
-                    raise BadParameter('lock_step.delay_s', f"{p['lock_step.delay_s']} s is shorter "
+                    raise ConfigError('lock_step.delay_s', f"{p['lock_step.delay_s']} s is shorter "
                                        f"than the mocap latency (mocap.latency_s {p['mocap.latency_s']} s "
                                        f"+ 3 x mocap.jitter_s): no setpoint could be on time")
                 lockstep = LockStep(LockStepConfig(p['lock_step.delay_s'], p['lock_step.lead_s'],
@@ -436,9 +277,9 @@ def main(args: Optional[List[str]] = None) -> int:
         try:
             return SilPlantNode()
         except OSError as e:
-            raise BadParameter('mavlink.tcp_port', f'cannot listen: {e}') from None
+            raise ConfigError('mavlink.tcp_port', f'cannot listen: {e}') from None
 
-    return run_node(NODE_NAME, make, (BadParameter,), args, _run)
+    return run_node(NODE_NAME, make, args, _run)
 
 
 if __name__ == '__main__':

@@ -8,7 +8,7 @@ surfaces as that error, not as an unknown system.
 """
 from __future__ import annotations
 
-from tps_control.app.config import ConfigError
+from tps_shell.params import ConfigError
 from tps_control.app.systems.base import COMMON_STATE_LABELS, Command, SystemAdapter
 from tps_control.app.systems.load import SaturatedLoadAdapter, SlungLoadAdapter
 from tps_control.app.systems.quadrotor import QuadrotorAdapter

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tps_control.app.config import ConfigError, ControllerConfig
+from tps_control.app.config import ControllerConfig
+from tps_shell.params import ConfigError
 from tps_control.app.supervisor import Anchor
 
 # controller/state layout: these first, then the adapter's own labels

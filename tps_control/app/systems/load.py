@@ -18,7 +18,7 @@ import numpy as np
 
 from tps_control.disturbance import ThrustDisturbanceEstimator
 from tps_control.geometry import heading
-from tps_control.app.config import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, ParamSpec
+from tps_shell.params import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, ParamSpec
 from tps_control.saturated_load import SaturatedGains, SaturatedLoadController
 from tps_control.slung_load import SlungLoadController, SlungLoadParams
 from tps_control.app.supervisor import LANDING_MODE, Anchor
