@@ -20,16 +20,14 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
                        qos_profile_sensor_data)
 from std_msgs.msg import Bool
 
+from tps_shell.stamps import to_ns as stamp_ns  # noqa: F401  (the tests import it from here)
+
 # best-effort like the node's publisher, deep enough that a busy test never overwrites one
 PROBE_ODOM = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST, depth=500)
 LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      history=HistoryPolicy.KEEP_LAST, depth=1)
-
-
-def stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def status_of(arr: DiagnosticArray, name: str):

@@ -53,6 +53,7 @@ os.environ.setdefault('MAVLINK20', '1')
 from pymavlink import mavutil  # noqa: E402
 
 from ros_helpers import REPO, Proc  # noqa: E402
+from tps_shell import stamps
 from tps_sim_bridge.bags import io  # noqa: E402
 from tps_sim_bridge.bags.shadow import setpoint_vector  # noqa: E402
 
@@ -197,21 +198,21 @@ def load(bag):
     for rec in io.read(bag, only=topics):
         m = rec.decode()
         if rec.topic == MOCAP:
-            run['mocap'].append(io.stamp_ns(m.header.stamp))
+            run['mocap'].append(stamps.to_ns(m.header.stamp))
             pp, q = m.pose.position, m.pose.orientation
             run['poses'].append((pp.x, pp.y, pp.z, q.x, q.y, q.z, q.w))
             continue
         if rec.topic == ODOM:
             pp, q = m.pose.pose.position, m.pose.pose.orientation
             lv, av = m.twist.twist.linear, m.twist.twist.angular
-            run['odom'][io.stamp_ns(m.header.stamp)] = np.array(
+            run['odom'][stamps.to_ns(m.header.stamp)] = np.array(
                 (pp.x, pp.y, pp.z, q.x, q.y, q.z, q.w, lv.x, lv.y, lv.z, av.x, av.y, av.z,
                  m.twist.covariance[0], m.twist.covariance[21]))
             continue
         ns, kind = sp_topic[rec.topic]
         c = run[ns]
         if kind == 'sp':
-            c['setpoints'].setdefault(io.stamp_ns(m.header.stamp), []).append(
+            c['setpoints'].setdefault(stamps.to_ns(m.header.stamp), []).append(
                 np.array(setpoint_vector('thrust_rates', m)))
         elif kind == 'state':
             labels = m.layout.dim[0].label.split(',')

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from tps_shell import stamps
 from tps_control.geometry import quat_to_rot
 
 from tps_sim_bridge.bags import io
@@ -101,14 +102,14 @@ def load(path, progress=None) -> Flight:
             q, p, v = m.pose.pose.orientation, m.pose.pose.position, m.twist.twist.linear
             w = m.twist.twist.angular
             odom_raw.setdefault(_ns_of(t, "odom"), []).append(
-                (io.stamp_ns(m.header.stamp) * 1e-9, log, p.x, p.y, p.z, q.x, q.y, q.z, q.w,
+                (stamps.to_ns(m.header.stamp) * 1e-9, log, p.x, p.y, p.z, q.x, q.y, q.z, q.w,
                  v.x, v.y, v.z, w.x, w.y, w.z))
         elif any(t.endswith("/" + s) for s in SETPOINT_KINDS):
             suffix = next(s for s in SETPOINT_KINDS if t.endswith("/" + s))
             m = rec.decode()
             kind = SETPOINT_KINDS[suffix]
             sp_raw.setdefault((_ns_of(t, suffix), kind), []).append(
-                (io.stamp_ns(m.header.stamp) * 1e-9, log, *setpoint_vector(kind, m)))
+                (stamps.to_ns(m.header.stamp) * 1e-9, log, *setpoint_vector(kind, m)))
         elif rec.msgtype == "std_msgs/msg/Float64MultiArray" and t.endswith("/controller/state"):
             m = rec.decode()
             ns = _ns_of(t, "controller/state")

@@ -153,8 +153,3 @@ def read(path: str | Path, only: Iterable[str] | None = None) -> Iterator[Record
             yield Record(conn.topic, conn.msgtype, log_ns, bytes(data))
     finally:
         reader.close()
-
-
-def stamp_ns(stamp) -> int:
-    """builtin_interfaces/Time (rosbags or rclpy object) -> ns."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import importlib
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from tps_shell import qos
 
 from tps_sim_bridge.bags.io import BagError, qos as bag_qos
 
@@ -37,11 +39,7 @@ def subscription_qos(publishers, depth: int) -> QoSProfile:
                                   for p in pubs)
     latched = bool(pubs) and all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
                                  for p in pubs)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable
-                      else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                      else DurabilityPolicy.VOLATILE)
+    return qos.profile(reliable, depth, latched)
 
 
 def offered_qos(publishers) -> list:
@@ -60,8 +58,4 @@ def publisher_qos(offered: list) -> QoSProfile:
     from rosbags.interfaces import QosDurability, QosReliability
     reliable = bool(offered) and offered[0].reliability == QosReliability.RELIABLE
     latched = bool(offered) and offered[0].durability == QosDurability.TRANSIENT_LOCAL
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(offered[0].depth, 10) if offered else 10,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable
-                      else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                      else DurabilityPolicy.VOLATILE)
+    return qos.profile(reliable, max(offered[0].depth, 10) if offered else 10, latched)

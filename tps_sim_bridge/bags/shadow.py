@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from tps_shell import stamps
 from tps_control.app import safety
 from tps_control.app.config import ConfigError, load_config
 from tps_control.app.odom_gate import OdometryGate, Rejected
@@ -190,13 +191,13 @@ def run(bag, params: dict, namespace: str, tolerance: float = 1e-6) -> ShadowRes
     for rec in io.read(bag, only=needed):
         m = rec.decode()
         if rec.topic == odom_t:
-            odom[io.stamp_ns(m.header.stamp)] = m
+            odom[stamps.to_ns(m.header.stamp)] = m
         elif rec.topic == load_t:
-            loads.append((io.stamp_ns(m.header.stamp), m))
+            loads.append((stamps.to_ns(m.header.stamp), m))
         elif rec.topic == state_t:
             states.append((rec.log_ns, m))
         elif rec.topic == sp_t:
-            setpoints.setdefault(io.stamp_ns(m.header.stamp), []).append(
+            setpoints.setdefault(stamps.to_ns(m.header.stamp), []).append(
                 (rec.log_ns, setpoint_vector(level, m)))
         else:
             statuses.append((rec.log_ns, m.data))
@@ -327,7 +328,7 @@ def _sample(cfg, child_frame, topic, m):
     gate = OdometryGate(cfg.checks, child_frame, topic)
     p, q = m.pose.pose.position, m.pose.pose.orientation
     lv, av = m.twist.twist.linear, m.twist.twist.angular
-    stamp_ns = io.stamp_ns(m.header.stamp)
+    stamp_ns = stamps.to_ns(m.header.stamp)
     try:
         return gate.offer(stamp_ns * 1e-9, stamp_ns, m.header.frame_id, m.child_frame_id,
                           (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (lv.x, lv.y, lv.z),

@@ -104,7 +104,7 @@ def shadow_main(args) -> int:
 def replay_main(args, argv) -> int:
     import rclpy
     from rclpy.node import Node
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from tps_shell import qos, stamps
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
@@ -137,8 +137,8 @@ def replay_main(args, argv) -> int:
         pubs = {t: node.create_publisher(classes[t], t,
                                          publisher_qos(list(conns[t].ext.offered_qos_profiles)))
                 for t in sorted(wanted)}
-        clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(
-            depth=10, reliability=ReliabilityPolicy.RELIABLE)) if args.clock else None
+        # reliable: a replay's /clock drives use_sim_time readers that must see every step
+        clock_pub = node.create_publisher(Clock, "/clock", qos.reliable(10)) if args.clock else None
         every = list(pubs.values()) + ([clock_pub] if clock_pub else [])
         deadline = time.monotonic() + args.wait_for_subscribers
         while (time.monotonic() < deadline and stop.count == 0
@@ -163,7 +163,7 @@ def replay_main(args, argv) -> int:
             if clock_pub is not None and (last_clock is None or rec.log_ns > last_clock):
                 last_clock = rec.log_ns
                 msg = Clock()
-                msg.clock.sec, msg.clock.nanosec = divmod(rec.log_ns, 1_000_000_000)
+                stamps.fill(msg.clock, rec.log_ns)
                 clock_pub.publish(msg)
                 clocks += 1
             pubs[rec.topic].publish(rec.data)

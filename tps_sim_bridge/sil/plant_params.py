@@ -19,12 +19,12 @@ SPECS = (
     ParamSpec('real_time_factor', DOUBLE, 'sim seconds per wall second (0 = as fast as possible)',
               1.0, 0.0, 1000.0),
     ParamSpec('clock_rate_hz', DOUBLE, '/clock publication rate in sim time (Hz); every node '
-              'takes each one', 100.0, 1.0, 20000.0, lo_open=True),
+              'takes each one', 100.0, 1.0, 20000.0),
     ParamSpec('initial_time_s', DOUBLE, 'sim time at start (s); > 0 so no stamp is the "unset" '
               'zero', 1.0, 0.0, 1000000000.0),
-    ParamSpec('vehicle.mass', DOUBLE, 'vehicle mass (kg)', 1.442, 0.01, 1000.0, lo_open=True),
+    ParamSpec('vehicle.mass', DOUBLE, 'vehicle mass (kg)', 1.442, 0.01, 1000.0),
     ParamSpec('vehicle.thrust_max', DOUBLE, 'collective thrust at full throttle (N)',
-              28.29, 0.01, 100000.0, lo_open=True),
+              28.29, 0.01, 100000.0),
     ParamSpec('vehicle.thrust_expo', DOUBLE, "the motors' true thrust-curve expo (ArduPilot "
               'model)', 0.65, -1.0, 1.0),
     ParamSpec('vehicle.initial_yaw', DOUBLE, 'initial heading (rad, ENU)',
@@ -35,7 +35,7 @@ SPECS = (
               5.0, 0.0, 1000.0, lo_open=True),
     ParamSpec('mavlink.ext_nav_timeout_s', DOUBLE, 'external nav counts as healthy this long '
               'after a sample (s)', 0.3, 0.0, 10.0, lo_open=True),
-    ParamSpec('mocap.rate_hz', DOUBLE, 'capture rate (Hz)', 200.0, 100.0, 500.0, lo_open=True),
+    ParamSpec('mocap.rate_hz', DOUBLE, 'capture rate (Hz)', 200.0, 100.0, 500.0),
     ParamSpec('mocap.latency_s', DOUBLE, 'mean capture-to-publication latency (s)',
               0.005, 0.0, 1.0),
     ParamSpec('mocap.jitter_s', DOUBLE, 'std of the latency (s)', 0.0005, 0.0, 1.0),
@@ -52,9 +52,9 @@ SPECS = (
     ParamSpec('battery.hover_current_a', DOUBLE, 'current at hover thrust (A)',
               15.0, 0.0, 10000.0),
     ParamSpec('load.mass', DOUBLE, "load mass (kg), system 'slung_load'",
-              0.144, 0.0001, 100.0, lo_open=True),
+              0.144, 0.0001, 100.0),
     ParamSpec('load.cable_length', DOUBLE, "cable length (m), system 'slung_load'",
-              0.5, 0.01, 100.0, lo_open=True),
+              0.5, 0.01, 100.0),
     ParamSpec('realism.motor_time_constant', DOUBLE, 'first-order motor lag on thrust and torque '
               '(s; 0 = none)', 0.0, 0.0, 1.0),
     ParamSpec('realism.thrust_disturbance', DOUBLE, 'constant thrust disturbance b along body z '

@@ -103,17 +103,13 @@ def make_runner_node(ctx, vehicle: str):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Bool, String
     from std_srvs.srv import Trigger
 
-    latched = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    events = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=50,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    sensor = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=5)
-    clock_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
+    from tps_shell import qos, stamps
+
+    latched, events, sensor, clock_qos = qos.latched(1), qos.latched(50), qos.sensor(5), qos.clock()
     ns = f'/{vehicle}'
 
     class Runner:
@@ -138,7 +134,7 @@ def make_runner_node(ctx, vehicle: str):
             self.pending = None    # (name, future or None, since)
 
         def _clock(self, m):
-            self.t = m.clock.sec + 1e-9 * m.clock.nanosec
+            self.t = stamps.to_s(m.clock)
 
         def _odom(self, m):
             self.obs.altitude = m.pose.pose.position.z
