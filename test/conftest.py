@@ -52,6 +52,16 @@ def _refuse_wide_discovery(request):
 @pytest.fixture
 def ros_env(tmp_path_factory):
     """Environment for ROS subprocesses: localhost discovery, a fresh domain id, ROS_HOME."""
+    return _ros_env(tmp_path_factory)
+
+
+@pytest.fixture(scope='module')
+def ros_env_module(tmp_path_factory):
+    """:func:`ros_env` shared by the tests of one module (processes started together)."""
+    return _ros_env(tmp_path_factory)
+
+
+def _ros_env(tmp_path_factory):
     env = {k: v for k, v in os.environ.items() if k not in FOREIGN}
     env[RANGE] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str((BASE_DOMAIN_ID - 1 + next(_ids)) % 232 + 1)
