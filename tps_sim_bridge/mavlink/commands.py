@@ -5,8 +5,8 @@ A service answers only after the autopilot's COMMAND_ACK for its command (or aft
 command is pending are attached to its answer: ArduPilot sends the reason for a refusal
 (e.g. "PreArm: ...", "Arm: ...") as STATUSTEXT just before the failed ACK.
 
-Command numbers and values (MAVLink common.xml; ArduCopter/mode.h for custom modes;
-AP_Arming ``handle_command_component_arm_disarm``: param2 = 21196 forces arming checks off
+Command numbers, results and ArduCopter's custom modes come from pymavlink
+(tps_sim_bridge.mavlink.dialect); AP_Arming ``handle_command_component_arm_disarm``: param2 = 21196 forces arming checks off
 or disarms in flight -- the motor kill of the emergency stop).
 """
 from __future__ import annotations
@@ -14,19 +14,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-FORCE_MAGIC = 21196
-COPTER_MODES = {"STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5,
-                "RTL": 6, "CIRCLE": 7, "LAND": 9, "POSHOLD": 16, "BRAKE": 17,
-                "GUIDED_NOGPS": 20}
+from tps_sim_bridge.mavlink.dialect import COPTER_MODES, enum_name, mavlink
+
+MAV_CMD_COMPONENT_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+MAV_CMD_DO_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
+MAV_CMD_NAV_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+FORCE_MAGIC = 21196   # AP_Arming's magic param2 (not a MAVLink enum)
 MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
-MAV_RESULT = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
-              4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED", 7: "COMMAND_LONG_ONLY",
-              8: "COMMAND_INT_ONLY", 9: "UNSUPPORTED_MAV_FRAME"}
-ACCEPTED, IN_PROGRESS = 0, 5
+ACCEPTED, IN_PROGRESS = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS
 
 
 @dataclass(frozen=True)
@@ -118,7 +114,7 @@ class CommandTracker:
             p.deadline = p.next_send = now + self.timeout_s * (self.retries + 1)
             return None
         del self.pending[command]
-        name = MAV_RESULT.get(result, f"result {result}")
+        name = enum_name("MAV_RESULT", result)
         detail = f"; autopilot: {' | '.join(p.texts)}" if p.texts else ""
         if result == ACCEPTED:
             return Outcome(p.token, True, f"{p.cmd.description}: ACCEPTED{detail}")

@@ -23,9 +23,10 @@ import numpy as np
 from tps_control.geometry import quat_to_rot, rot_to_quat
 
 from tps_sim_bridge.mavlink import frames_ned
+from tps_sim_bridge.mavlink.dialect import mavlink
 
-MAV_FRAME_LOCAL_FRD, MAV_FRAME_BODY_FRD = 20, 12
-MAV_ESTIMATOR_TYPE_VISION = 3
+MAV_FRAME_LOCAL_FRD, MAV_FRAME_BODY_FRD = mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD
+MAV_ESTIMATOR_TYPE_VISION = mavlink.MAV_ESTIMATOR_TYPE_VISION
 _DIAG = (0, 6, 11, 15, 18, 20)   # diagonal indices in the 21-element upper triangle
 
 

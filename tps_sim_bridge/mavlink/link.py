@@ -23,12 +23,9 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
+from tps_sim_bridge.mavlink.dialect import mavlink, mavutil
 
-mavlink = mavutil.mavlink
-
-MSG_RADIO_STATUS = 109
+MSG_RADIO_STATUS = mavlink.MAVLINK_MSG_ID_RADIO_STATUS
 
 
 class LinkError(ValueError):

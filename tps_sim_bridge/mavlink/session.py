@@ -36,16 +36,17 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 from tps_sim_bridge.mavlink import commands, preflight, setpoints
+from tps_sim_bridge.mavlink.dialect import enum_name, mavlink
 from tps_sim_bridge.mavlink.failsafe import Inputs, Ladder, LadderConfig
 
 ON_GROUND_M = 0.3       # an arm below this altitude is "on the ground": wait for the take-off
 TAKEOFF_DONE_M = 0.05   # a take-off is complete within this of its altitude ...
 TAKEOFF_DONE_MPS = 0.3  # ... and slower than this
-MAV_STATE = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE", 5: "CRITICAL",
-             6: "EMERGENCY", 7: "POWEROFF", 8: "FLIGHT_TERMINATION"}
-SEVERITY = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warning", 5: "info", 6: "info",
-            7: "debug"}
-MAV_MODE_FLAG_SAFETY_ARMED = 128
+# MAV_SEVERITY -> our log level: EMERGENCY..ERROR are errors, WARNING a warning, DEBUG debug
+SEVERITY = {mavlink.MAV_SEVERITY_EMERGENCY: "error", mavlink.MAV_SEVERITY_ALERT: "error",
+            mavlink.MAV_SEVERITY_CRITICAL: "error", mavlink.MAV_SEVERITY_ERROR: "error",
+            mavlink.MAV_SEVERITY_WARNING: "warning", mavlink.MAV_SEVERITY_NOTICE: "info",
+            mavlink.MAV_SEVERITY_INFO: "info", mavlink.MAV_SEVERITY_DEBUG: "debug"}
 COUNTS = ("setpoints_in", "setpoints_sent", "setpoints_stale", "setpoints_invalid",
           "setpoints_withheld", "saturated", "extnav_sent", "odom_invalid", "statustext",
           "holds_sent")
@@ -130,9 +131,9 @@ class Session:
         if m.get_srcComponent() != self.cfg.target_component:
             return
         self.last_heartbeat_wall = self.wall_clock()
-        armed = bool(m.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         mode = commands.MODE_NAMES.get(m.custom_mode, f"MODE_{m.custom_mode}")
-        status = MAV_STATE.get(m.system_status, str(m.system_status))
+        status = enum_name("MAV_STATE", m.system_status)
         for key, new in (("armed", armed), ("mode", mode), ("status", status)):
             self._state(key, new)
         if self.armed and not armed:

@@ -36,19 +36,37 @@ import numpy as np
 from tps_control.geometry import rot_to_quat
 
 from tps_sim_bridge.mavlink import frames_ned
+from tps_sim_bridge.mavlink.dialect import mavlink
 from tps_sim_bridge.mavlink.thrust_model import G, ThrustModel, stick_from_throttle
 
-# ATTITUDE_TARGET_TYPEMASK bits (MAVLink common.xml)
-ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE = 1, 2, 4
-THROTTLE_IGNORE, ATTITUDE_IGNORE = 64, 128
+# ATTITUDE_TARGET_TYPEMASK and POSITION_TARGET_TYPEMASK bits (pymavlink, MAVLink common.xml)
+ROLL_RATE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+PITCH_RATE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+YAW_RATE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+THROTTLE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 RATE_BITS = ROLL_RATE_IGNORE | PITCH_RATE_IGNORE | YAW_RATE_IGNORE
 MASK_RATES = ATTITUDE_IGNORE                    # 128
 MASK_ATTITUDE = RATE_BITS                       # 7
-MASK_ACCEL_ONLY = 7 | 56 | 1024 | 2048          # 3135
-MASK_POSITION_YAW = 56 | 448 | 2048            # 2552: velocity, acceleration, yaw rate ignored
-POSITION_TARGET_FORCE_SET = 512
-MAV_FRAME_LOCAL_NED = 1
+_P = mavlink
+POSITION_IGNORE = (_P.POSITION_TARGET_TYPEMASK_X_IGNORE | _P.POSITION_TARGET_TYPEMASK_Y_IGNORE
+                   | _P.POSITION_TARGET_TYPEMASK_Z_IGNORE)                       # 7
+VELOCITY_IGNORE = (_P.POSITION_TARGET_TYPEMASK_VX_IGNORE | _P.POSITION_TARGET_TYPEMASK_VY_IGNORE
+                   | _P.POSITION_TARGET_TYPEMASK_VZ_IGNORE)                      # 56
+ACCEL_IGNORE = (_P.POSITION_TARGET_TYPEMASK_AX_IGNORE | _P.POSITION_TARGET_TYPEMASK_AY_IGNORE
+                | _P.POSITION_TARGET_TYPEMASK_AZ_IGNORE)                         # 448
+MASK_ACCEL_ONLY = (POSITION_IGNORE | VELOCITY_IGNORE | _P.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+                   | _P.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)                # 3135
+MASK_POSITION_YAW = VELOCITY_IGNORE | ACCEL_IGNORE | _P.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE  # 2552
+POSITION_TARGET_FORCE_SET = _P.POSITION_TARGET_TYPEMASK_FORCE_SET   # 512
+MAV_FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED
 MIN_THRUST_N = 1e-3
+
+
+def time_boot_ms(stamp_ns: int) -> int:
+    """A header stamp in whole ms, mod 2^32: the time_boot_ms of the targets the bridge sends
+    (the measurement a setpoint was computed from; the SIL plant's lock-step reads it)."""
+    return ((stamp_ns + 500_000) // 1_000_000) & 0xFFFFFFFF
 
 
 class SetpointError(ValueError):

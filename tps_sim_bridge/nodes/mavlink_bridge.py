@@ -36,11 +36,6 @@ EXIT_LINK = 3
 MODE_SERVICES = ("GUIDED", "LAND", "BRAKE", "STABILIZE", "LOITER", "ALT_HOLD", "RTL")
 
 
-def stamp_ms(stamp_ns: int) -> int:
-    """A header stamp in whole ms, mod 2^32 (the time_boot_ms the bridge sends)."""
-    return ((stamp_ns + 500_000) // 1_000_000) & 0xFFFFFFFF
-
-
 def make_node_class():
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -204,7 +199,7 @@ def make_node_class():
                 elif c.path == "accel":
                     a = setpoints.accel_target(force, c["vehicle_mass_kg"])
                     self.link.mav.set_position_target_local_ned_send(
-                        stamp_ms(ns), c["target_system"], c["target_component"],
+                        setpoints.time_boot_ms(ns), c["target_system"], c["target_component"],
                         a.coordinate_frame, a.type_mask, 0, 0, 0, 0, 0, 0, *a.accel_ned, 0, 0)
                     s.setpoint_sent()
                 else:
@@ -219,7 +214,7 @@ def make_node_class():
         def _send_attitude(self, t, stamp_ns):
             setpoints.check_attitude_mask(t.type_mask)
             self.link.mav.set_attitude_target_send(
-                stamp_ms(stamp_ns), self.cfg["target_system"], self.cfg["target_component"], t.type_mask,
+                setpoints.time_boot_ms(stamp_ns), self.cfg["target_system"], self.cfg["target_component"], t.type_mask,
                 list(t.q_wxyz), *t.body_rates_frd, t.thrust)
             self.session.setpoint_sent(t.saturated)
 
