@@ -11,7 +11,7 @@ ROS_ENV = ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
 	ROS_DOMAIN_ID=$$(( $$$$ % 200 + 1 )) \
 	HOME=$(ROS_HOME_DIR) ROS_HOME=$(ROS_HOME_DIR)
 
-.PHONY: venv test demo demo-inprocess bench clean distclean
+.PHONY: venv test test-fast demo demo-inprocess bench docs clean distclean
 
 venv: $(STAMP)
 
@@ -25,9 +25,19 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(PY) -m pip install --quiet --disable-pip-version-check -e .
 	touch $@
 
+# the whole suite, every tier (CI runs this)
 test: venv
 	mkdir -p $(ROS_HOME_DIR)
 	$(ROS_ENV) $(PY) -m pytest -q test
+
+# everything but the SITL flights: unit, in-process simulation, nodes over DDS
+test-fast: venv
+	mkdir -p $(ROS_HOME_DIR)
+	$(ROS_ENV) $(PY) -m pytest -q test/unit test/sim test/node
+
+# regenerate docs/nodes/*.md from the parameter tables (a test fails when they differ)
+docs: venv
+	$(PY) -m tps_shell.catalog --write
 
 # the Fig 2.10 slung-load flight through every node (tps_sitl picks its own free domain id)
 demo: venv

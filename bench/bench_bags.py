@@ -14,7 +14,7 @@ from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-import flight_bag  # noqa: E402  (the synthetic flight of the report tests)
+from support import flight_bag  # noqa: E402  (the synthetic flight of the report tests)
 
 from tps_sim_bridge.bags import extract, io, report, summary  # noqa: E402
 

@@ -1,4 +1,15 @@
-"""pytest set-up shared by all tests: ROS 2 isolation.
+"""pytest set-up shared by all tests: the tiers, and ROS 2 isolation.
+
+Tiers, one folder each, marked by folder (``-m unit`` etc.):
+
+* ``unit``: pure cores -- math, parameter tables, state machines, encoders (seconds);
+* ``sim``: in-process simulation -- control laws and plants integrated over time, the
+  emulated autopilot, Lyapunov claims along trajectories (no ROS);
+* ``node``: nodes over real DDS on loopback and real sockets (processes or in-process);
+* ``sitl``: whole flights through every node against the SIL plant (minutes).
+
+``make test-fast`` runs the first three, ``make test`` all four. Shared helpers live in
+``support/`` (one ``spin_until``: support.spin).
 
 * ROS_AUTOMATIC_DISCOVERY_RANGE is set to LOCALHOST when missing; any other value makes
   every ROS test (one that uses ``ros_env`` or is marked ``ros``) fail at once, because
@@ -10,11 +21,14 @@
 
 import itertools
 import os
+import sys
 import tempfile
+from pathlib import Path
 
 import pytest
 
-from ros_helpers import console_script as _console_script
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # `support` for every tier
+from support.ros_helpers import console_script as _console_script  # noqa: E402
 
 RANGE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 # settings that could widen discovery beyond this machine or this test
@@ -37,8 +51,25 @@ if 'ROS_HOME' not in os.environ:  # rclpy writes its logs below ROS_HOME (or HOM
 _ids = itertools.count(1)
 
 
+TIERS = {
+    'unit': 'pure cores: math, parameter tables, state machines, encoders',
+    'sim': 'in-process simulation: laws and plants integrated over time (no ROS)',
+    'node': 'nodes over real DDS on loopback and real sockets',
+    'sitl': 'whole flights through every node against the SIL plant',
+}
+
+
 def pytest_configure(config):
     config.addinivalue_line('markers', 'ros: the test starts ROS 2 nodes (in or out of process)')
+    for tier, what in TIERS.items():
+        config.addinivalue_line('markers', f'{tier}: {what} (set from the test folder)')
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        tier = Path(str(item.fspath)).parent.name
+        if tier in TIERS:
+            item.add_marker(getattr(pytest.mark, tier))
 
 
 @pytest.fixture(autouse=True)

@@ -1,0 +1,245 @@
+"""SITL flights: every node a separate process (sil_plant, mocap_ingest, tps_controller,
+mavlink_bridge, bag_record), real DDS on loopback, real MAVLink over UDP, run by tps_sitl
+from the shipped scenario files; the metrics come from flight_report on the recorded bag.
+
+Each test flies a derived scenario (``base:`` the shipped file) with a shorter circle so a
+test stays near a minute of wall time: 25 s of trajectory, metrics after 15 s (the
+in-process figures are over [30, 40] s; these laws settle within ~5 s, see
+test_core_quadrotor / test_core_slung_load).
+
+The shipped scenarios fly lock-step (tps_sim_bridge/sil/lockstep.py): the plant applies the
+setpoint of each mocap frame at capture + lock_step_delay_s (10 ms) and waits for it, so the
+transport is that fixed delay whatever the machine does -- and every flight here runs beside
+a busy loop that takes one of the two cores for the whole flight (``cpu_hog``): pass/fail
+must not depend on how busy the machine is.
+
+Tolerances against the in-process simulation (README "Results"): the SITL loop adds what the
+in-process one leaves out -- ArduCopter's attitude and rate loops between the force/rate
+command and the motors (the thesis assumes the attitude follows instantly at the force
+level), the 10 ms capture-to-setpoint delay, the 0.5 mm / 2 mrad mocap noise and the velocity
+filter; see ``_tolerance``.
+"""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from support.ros_helpers import REPO, Proc
+from tps_sim_bridge.bags import io as bag_io
+from tps_sim_bridge.bags import metrics
+
+pytestmark = pytest.mark.ros
+SCENARIOS = REPO / 'config' / 'scenarios'
+SPEED = os.environ.get('TPS_SITL_TEST_SPEED')   # real-time factor override; default: the scenario's
+
+# the capture -> setpoint delay of the lock-step scenarios (their lock_step_delay_s, default)
+LOCK_STEP_DELAY_S = 0.010
+# in-process figures (README "Results", tested in test_closed_loop*/test_core_*)
+INPROCESS_RMS_M = {'force': 0.047e-3, 'thrust_rates': 3.77e-3}   # torque level / rate level
+B_TRUE = 0.2
+
+
+def _short(tmp_path, name, fly_s=25.0, settle_s=15.0, extra=None):
+    """A scenario file deriving from the shipped one with a shorter fly step."""
+    base = yaml.safe_load((SCENARIOS / f'{name}.yaml').read_text())
+    mission = []
+    for step in base.get('mission') or yaml.safe_load((SCENARIOS / base['base']).read_text())['mission']:
+        if step['step'] == 'fly':
+            step = {**step, 'duration_s': fly_s}
+        mission.append(step)
+    raw = {'base': str(SCENARIOS / f'{name}.yaml'), 'mission': mission,
+           'report': {'settle_time_s': settle_s}, **(extra or {})}
+    p = tmp_path / f'{name}.yaml'
+    p.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return p
+
+
+@pytest.fixture(autouse=True)
+def cpu_hog():
+    """A busy loop taking one core for the whole test (ended with the test)."""
+    hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'], stdin=subprocess.DEVNULL)
+    yield hog
+    hog.kill()
+    hog.wait()
+
+
+def _fly(tmp_path, ros_env, console_script, scenario, timeout=300):
+    out = tmp_path / 'out'
+    speed = ['--speed', SPEED] if SPEED else []
+    p = Proc([console_script('tps_sitl'), 'run', str(scenario), '--out', str(out), *speed,
+              '--domain-id', ros_env['ROS_DOMAIN_ID']], ros_env, cwd=REPO)
+    r = p.wait(timeout)
+    print(r.stdout)
+    result = json.loads((out / 'result.json').read_text())
+    summary_path = out / 'report' / 'summary.json'
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    # it flew lock-step: the setpoints were in step, a wait gave up only where the stream ends
+    # (landing, disarm) -- the plant never ran on without the chain mid-flight
+    ls = result['run']['lock_step']
+    assert ls and ls['setpoints'] > 0.4 * ls['frames'] and ls['timeouts'] <= 3 and ls['late'] <= 20, ls
+    return r, result, summary, out
+
+
+def _explain(r, result):
+    return f"exit {r.returncode}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}\nmission log: {result['mission']['log'][-15:]}"
+
+
+def _tolerance(level):
+    """How far the SITL RMS may be from the in-process one (m), from the loop it adds.
+
+    force: the thrust direction follows ArduCopter's attitude loop, a first-order lag of
+    1/ATC_ANG_P (inner.ang_p of the plant YAML, 4.5 -> 0.22 s); on a circle of radius R and
+    rate w the vehicle then trails by about R w / ATC_ANG_P (0.14 m) -- plus 1 cm.
+    thrust_rates: no attitude loop; the lock-step's capture-to-setpoint delay (10 ms) and the
+    emulated autopilot's 2.5 ms tick at the circle's speed R w: R w 0.0125 s (8 mm).
+    """
+    plant = yaml.safe_load((REPO / 'config' / 'sil_plant_quadrotor.yaml').read_text())['/**']['ros__parameters']
+    traj = yaml.safe_load((REPO / 'config' / 'controller_quadrotor.yaml').read_text())['/**']['ros__parameters']['trajectory']
+    speed = traj['radius'] * 2 * np.pi / traj['period']
+    if level == 'force':
+        return speed / plant['inner.ang_p'][0] + 0.01
+    return speed * (LOCK_STEP_DELAY_S + 0.0025)
+
+
+@pytest.mark.parametrize('level', ['force', 'thrust_rates'])
+def test_quadrotor_circle(tmp_path, ros_env, console_script, level):
+    r, result, s, _ = _fly(tmp_path, ros_env, console_script, _short(tmp_path, f'quadrotor_circle_{level}'))
+    assert r.returncode == 0, _explain(r, result)
+    tr = s['vehicles']['/uav1']['tracking_error']
+    tol = _tolerance(level)
+    print(f'SITL circle {level}: RMS {1e3 * tr["rms_m"]:.1f} mm, max {1e3 * tr["max_m"]:.1f} mm '
+          f'(in process {1e3 * INPROCESS_RMS_M[level]:.2f} mm, tolerance {1e3 * tol:.0f} mm)')
+    assert tr['tracked_body'] == '/uav1' and tr['samples'] > 1000
+    # the same metric as the in-process simulation, within what the SITL loop adds
+    assert abs(tr['rms_m'] - INPROCESS_RMS_M[level]) < tol
+    assert tr['rms_per_axis_m'][2] < 0.01          # altitude: the thrust path is exact
+    sp = s['vehicles']['/uav1']['setpoints']
+    assert sp['rate_hz'] > 150                      # the controller's 200 Hz arrived
+    assert result['mission']['completed'] and result['mission']['disarmed']
+
+
+def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):
+    """The same flight in process, with what the SITL plant and mocap add that the thesis's
+    Fig 2.10 leaves out: the scenario's attitude inner loop (2.5.26) with its k_theta_bar,
+    and the mocap chain (0.5 mm noise, mocap_ingest's velocity filters); ``delay_s`` of
+    transport between measurement and plant. (RMS load error over [settle_s, fly_s] of
+    trajectory time, final b_hat.)"""
+    from tps_control import trajectories
+    from tps_control.disturbance import ThrustDisturbanceEstimator
+    from tps_control.slung_load import SlungLoadController, SlungLoadParams
+    from tps_sim_bridge.sil.closed_loop import MocapMeasurement, fly_slung_load
+    from tps_sim_bridge.plant.slung_load import SlungLoadPlant, SlungLoadState
+    scn = yaml.safe_load((SCENARIOS / 'slung_load_circle.yaml').read_text())
+    plant_p = scn['nodes']['plant']['parameters']
+    assert plant_p['inner.attitude_model'] == 'first_order'
+    ctl = yaml.safe_load((REPO / 'config' / 'controller_slung_load.yaml').read_text())['/**']['ros__parameters']
+    prm = SlungLoadParams(M=ctl['mass'], m=plant_p['load.mass'], L=plant_p['load.cable_length'])
+    tr = ctl['trajectory']
+    circle = trajectories.Circle(center=(0.0, 0.0, 0.0), radius=tr['radius'], period=tr['period'])
+    est = ThrustDisturbanceEstimator(ctl['estimator_k_b'], ctl['estimator_eps'], ctl['estimator_b_max'],
+                                     regressor=ctl['estimator_regressor'])
+    plant = SlungLoadPlant(prm, SlungLoadState.hanging((0, 0, 0), prm.L), disturbance=B_TRUE,
+                           k_theta_bar=plant_p['inner.k_theta_bar'])
+    log = fly_slung_load(SlungLoadController(prm, circle, estimator=est), plant, fly_s,
+                         mocap=MocapMeasurement(2), command_delay_s=delay_s)
+    return log.rms_position_error(settle_s, fly_s), float(log.b_hat[-1])
+
+
+# SITL adds the lock-step's capture-to-setpoint delay to that in-process loop (in process the
+# RMS grows by 2.5 mm per ms of command delay: 113 / 137 / 162 mm at 0 / 10 / 20 ms), so the
+# reference is the in-process flight with that delay; what is left are the emulated
+# ArduCopter's thrust mapping and its tick: 15 mm either side.
+FIG_2_10_SITL_MARGIN_M = 0.015
+
+
+def test_slung_load_circle_fig_2_10(tmp_path, ros_env, console_script):
+    fly_s, settle_s = 25.0, 15.0
+    scn = _short(tmp_path, 'slung_load_circle', fly_s, settle_s,
+                 extra={'report': {'settle_time_s': settle_s, 'b_true': [B_TRUE]}})
+    r, result, s, _ = _fly(tmp_path, ros_env, console_script, scn)
+    assert r.returncode == 0, _explain(r, result)
+    v = s['vehicles']['/uav1']
+    tr, es = v['tracking_error'], v['estimator']
+    rms_0, _ = _inprocess_fig_2_10(fly_s, settle_s)
+    rms_ip, b_ip = _inprocess_fig_2_10(fly_s, settle_s, LOCK_STEP_DELAY_S)
+    print(f'SITL Fig 2.10: load RMS {1e3 * tr["rms_m"]:.1f} mm (in process, same inner loop and mocap: '
+          f'{1e3 * rms_ip:.1f} mm with the {1e3 * LOCK_STEP_DELAY_S:.0f} ms lock-step delay, '
+          f'{1e3 * rms_0:.1f} mm without; thesis loop: 4.9 mm), b_hat {es["final_b_hat"]} (in process '
+          f'{b_ip:.3f}, true {B_TRUE}), cable std {v["cable_angles"]["std_max_deg"]:.1f} deg')
+    assert tr['tracked_body'] == '/load' and tr['samples'] > 1000
+    assert abs(tr['rms_m'] - rms_ip) < FIG_2_10_SITL_MARGIN_M
+    # b_hat also absorbs the bridge's thrust-model mismatch with the plant: 0.05 N
+    assert abs(es['final_b_hat'][0] - B_TRUE) < 0.05
+    assert result['mission']['completed'] and result['mission']['disarmed']
+
+
+# 2.5.7: the thesis's flights (real IRIS+, real mocap) had a cable-angle std of about 3.2 deg
+# on the square and 5 deg on the circle (1.6 deg for perfect tracking of the circle); the
+# in-process runs (attitude model k_theta_bar = 5 1/s, no noise) 0.64 and 1.84 deg.
+THESIS_CABLE_STD_DEG = {'load_square': 3.2, 'load_circle': 5.0}
+
+
+@pytest.mark.parametrize('name', ['load_hover_pushes', 'load_square', 'load_circle'])
+def test_saturated_load_experiments_of_2_5_7(tmp_path, ros_env, console_script, name):
+    """The three experiments of 2.5.7 through every node with the saturated law, behind the
+    emulated ArduCopter attitude loop (the delay Theorem 2.5.3 is about). Hover and square
+    fly the shipped mission; the circle a 25 s one (metrics after 15 s)."""
+    scn = _short(tmp_path, name) if name == 'load_circle' else SCENARIOS / f'{name}.yaml'
+    r, result, s, _ = _fly(tmp_path, ros_env, console_script, scn, timeout=400)
+    assert r.returncode == 0, _explain(r, result)
+    v = s['vehicles']['/uav1']
+    tr, cb = v['tracking_error'], v['cable_angles']
+    print(f'SITL 2.5.7 {name}: load RMS {1e3 * tr["rms_m"]:.1f} mm, max {1e3 * tr["max_m"]:.1f} mm, '
+          f'cable-angle std x {cb["std_x_deg"]:.2f} y {cb["std_y_deg"]:.2f} deg, max {cb["max_total_deg"]:.1f} deg '
+          f'(thesis flights: {THESIS_CABLE_STD_DEG.get(name, "-")} deg)')
+    assert tr['tracked_body'] == '/load' and tr['samples'] > 1000
+    assert result['mission']['completed'] and result['mission']['disarmed']
+    if name == 'load_hover_pushes':
+        # three pushes (load x, load y, vehicle x): the swing is damped, the load returns
+        assert cb['max_total_deg'] < 15.0 and tr['max_m'] < 0.3
+        assert tr['rms_m'] < 0.05
+    else:
+        assert cb['std_max_deg'] < THESIS_CABLE_STD_DEG[name]
+        assert tr['rms_m'] < 0.2
+
+
+def _stamps(bag, topic, clock=False):
+    """Header stamps (or /clock values) of a recorded topic (s)."""
+    out = []
+    for rec in bag_io.read(bag, only=[topic]):
+        m = rec.decode()
+        t = m.clock if clock else m.header.stamp
+        out.append(t.sec + 1e-9 * t.nanosec)
+    return np.array(out)
+
+
+def test_mocap_dropout_lands_through_the_failsafe_ladder(tmp_path, ros_env, console_script):
+    r, result, s, out = _fly(tmp_path, ros_env, console_script, SCENARIOS / 'quadrotor_mocap_dropout.yaml')
+    assert r.returncode == 0, _explain(r, result)
+    mis = result['mission']
+    assert mis['failsafe_land'] and mis['disarmed'] and mis['final_altitude_m'] < 0.1
+    # the ladder acted within the dropout window [30, 31] s (sim), after tracking was lost
+    assert 30.0 < mis['failsafe_land_t_s'] < 31.0, mis['failsafe_land_t_s']
+    land = [e for e in s['events'] if e['topic'] == '/uav1/mavlink/failsafe' and '-> LAND' in e['text']]
+    assert land and 'mocap' in land[0]['text'], s['events']
+    lost = [e for e in s['events'] if e['topic'] == '/uav1/tracking_lost']
+    assert lost, 'the report shows tracking_lost going true'
+    bag = out / 'bag'
+    # the injected gap: the mocap stream of uav1 stops for the 1 s window
+    pose = _stamps(bag, '/mocap/uav1/pose')
+    g = metrics.gaps(pose)
+    assert g['gaps'] == 1 and 0.95 < g['longest_s'] < 1.1, g
+    assert 29.9 < g['first_at'] < 30.05, g          # the last capture before the window
+    # no other gap: the sim clock and the plant's ground truth run through it
+    for topic, clock in (('/clock', True), ('/uav1/ground_truth', False)):
+        st = _stamps(bag, topic, clock)
+        assert st[-1] - st[0] > 20.0
+        gg = metrics.gaps(st)
+        assert gg['gaps'] == 0, (topic, gg)
+    counts = s['dropped']['recorder']
+    assert all(c['write_failed'] + c['dds_lost'] == 0 for c in counts.values()), counts
