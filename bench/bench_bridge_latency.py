@@ -30,7 +30,7 @@ def main():
     import rclpy
     from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from tps_shell import qos as tps_qos
 
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(('127.0.0.1', 0))
@@ -43,7 +43,7 @@ def main():
                                '-p', 'extnav.enabled:=false'], stdout=None if os.environ.get('BENCH_VERBOSE') else subprocess.DEVNULL, stderr=None if os.environ.get('BENCH_VERBOSE') else subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node('bench_bridge_latency', namespace='/uav1')
-    qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=5)
+    qos = tps_qos.sensor(5)
     sp = node.create_publisher(TwistStamped, 'setpoint/thrust_rates', qos)
     od = node.create_publisher(Odometry, 'odom', qos)
     sent, lat = {}, []

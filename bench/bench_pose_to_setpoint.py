@@ -61,7 +61,7 @@ def measure(seconds: float, trigger: str) -> None:
     from geometry_msgs.msg import PoseStamped, TwistStamped
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from tps_shell import qos as tps_qos
     from std_srvs.srv import Trigger
 
     from tps_control import trajectories
@@ -75,8 +75,7 @@ def measure(seconds: float, trigger: str) -> None:
     node = rclpy.create_node("bench_pose_to_setpoint")
     ex = SingleThreadedExecutor()
     ex.add_node(node)
-    qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST,
-                     depth=50)
+    qos = tps_qos.sensor(50)
     sent: dict[int, float] = {}
     setpoint_at: dict[int, float] = {}
     odom_at: dict[int, float] = {}

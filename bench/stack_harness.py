@@ -162,7 +162,7 @@ class Stack:
         import rclpy
         from geometry_msgs.msg import PoseStamped
         from pymavlink import mavutil
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from tps_shell import qos as tps_qos
         from std_srvs.srv import Trigger
 
         from tps_control import trajectories
@@ -172,7 +172,7 @@ class Stack:
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=int(self.env["ROS_DOMAIN_ID"]))
         node = rclpy.create_node("bench_stack_driver", context=ctx)
-        qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=50)
+        qos = tps_qos.sensor(50)
         pub = node.create_publisher(PoseStamped, "/mocap/uav1/pose", qos)
         start = node.create_client(Trigger, "/uav1/controller/start")
         from tps_shell.runtime import make_executor
