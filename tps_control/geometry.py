@@ -120,6 +120,19 @@ def rot_z(psi: float) -> np.ndarray:
     return np.array(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
 
 
+def rot_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (rad): the Z-Y-X Euler angles of ROS/tf's fixed-axis
+    roll-pitch-yaw and of MAVLink's ATTITUDE (there applied to NED/FRD)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array((
+        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+        (-sp, cp * sr, cp * cr),
+    ))
+
+
 def heading(R: np.ndarray) -> float:
     """Yaw of the body x axis, atan2(R[1,0], R[0,0]) (ZYX yaw), in rad."""
     return math.atan2(R[1, 0], R[0, 0])

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from tps_control.geometry import quat_to_rot, rot_to_quat
+from tps_control.geometry import quat_to_rot, rot_from_rpy, rot_to_quat
 
 A_ENU_NED = np.array(((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0)))
 B_FLU_FRD = np.diag((1.0, -1.0, -1.0))
@@ -79,15 +79,7 @@ def euler_zyx(R: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def rot_from_euler_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch),
-                              math.sin(pitch), math.cos(yaw), math.sin(yaw))
-    return np.array((
-        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-        (-sp, cp * sr, cp * cr),
-    ))
+rot_from_euler_zyx = rot_from_rpy   # ArduPilot's ATTITUDE roll, pitch, yaw of R_ned_frd
 
 
 def odometry_from_telemetry(attitude, local_position):

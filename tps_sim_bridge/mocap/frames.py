@@ -30,23 +30,14 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from tps_control import rot3
-from tps_control.geometry import rot_to_quat
+from tps_control.geometry import rot_from_rpy, rot_to_quat
 
 UP_AXES = ('z', 'y')
 _EYE3 = np.eye(3)
 _Y_UP_TO_Z_UP = np.array(((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)))
 
 
-def rpy_to_rot(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (rad), the ROS/tf fixed-axis roll-pitch-yaw."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array((
-        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-        (-sp, cp * sr, cp * cr),
-    ))
+rpy_to_rot = rot_from_rpy   # the ROS/tf fixed-axis roll-pitch-yaw (rad)
 
 
 def up_axis_rotation(up_axis: str) -> np.ndarray:
