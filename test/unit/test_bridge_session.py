@@ -231,3 +231,20 @@ def test_old_setpoints_are_dropped_and_counted():
     heartbeat(s, armed=True)
     assert not s.accept_setpoint(c.node - 0.25)
     assert s.counts["setpoints_stale"] == 1
+
+
+def test_diagnostics_levels_follow_the_link_and_the_ladder():
+    from tps_sim_bridge.mavlink.link import LinkStats
+    s, c = make()
+    mocap(s, c)
+    heartbeat(s, armed=True)
+    fly(s, c, 0.1)
+    level, message, values = s.diagnostics(LinkStats(), False, "rates", 0, "")
+    d = dict(values)
+    assert level == "OK" and message == "LINK_OK ACTIVE" and d["armed"] == "True" and d["heartbeat_age_s"] == "0.100"
+    c.advance(2.5)                                # no heartbeat: link lost, and mocap is stale too
+    s.poll()
+    level, message, values = s.diagnostics(LinkStats(), True, "rates", 3, "bad setpoint")
+    d = dict(values)
+    assert level == "ERROR" and message.startswith("LINK_LOST") and d["heartbeat_age_s"] == "2.600"
+    assert d["last_setpoint_error"] == "bad setpoint" and d["extnav_reset_counter"] == "3"

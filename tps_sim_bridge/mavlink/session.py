@@ -32,6 +32,7 @@ a list of (pymavlink message name, keyword fields) the node sends with
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import dataclass
 from typing import Callable, Optional
 
@@ -318,6 +319,28 @@ class Session:
             self._log("info" if out.success else "error", f"failsafe command {out.message}")
         else:
             out.token(out.success, out.message)
+
+    def diagnostics(self, link_stats, signing: bool, path: str, reset_counter: int,
+                    last_setpoint_error: str) -> tuple[str, str, list]:
+        """(level 'OK' | 'WARN' | 'ERROR', message, [(key, value)]) of the bridge's /diagnostics:
+        link statistics (tps_sim_bridge.mavlink.link.LinkStats), ladder, autopilot, counts."""
+        s, ladder, now = link_stats, self.ladder, self.wall_clock()
+        hb = self.last_heartbeat_wall
+        rtt = sorted(s.rtt_s)
+        values = [("link", ladder.link), ("heartbeat_age_s", "none" if hb is None else f"{now - hb:.3f}"),
+                  ("rate_hz", f"{s.rate_hz(now):.1f}"), ("loss_fraction", f"{s.loss_fraction():.4f}"),
+                  ("lost", str(s.lost)),
+                  ("latency_rtt_median_ms", f"{1e3 * statistics.median(rtt):.3f}" if rtt else "none"),
+                  ("foreign_sysid_ignored", str(s.foreign_sysid)), ("bad_data", str(s.bad_data)),
+                  ("signature_rejected", str(s.signature_rejected)), ("signing", str(signing)),
+                  ("failsafe", ladder.state), ("armed", str(self.armed)), ("mode", self.mode),
+                  ("setpoint_path", path), ("extnav_reset_counter", str(reset_counter))]
+        values += [(k, str(v)) for k, v in self.counts.items()]
+        if last_setpoint_error:
+            values.append(("last_setpoint_error", last_setpoint_error))
+        level = ("ERROR" if ladder.link == "LINK_LOST" or ladder.state in ("LAND", "BRAKE")
+                 else "WARN" if ladder.state == "SETPOINT_STALE" and self.armed else "OK")
+        return level, f"{ladder.link} {ladder.state}", values
 
     def command(self, cmd: commands.Command, reply: Callable[[bool, str], None]) -> None:
         """Send ``cmd`` (COMMAND_LONG) and answer ``reply`` on its ACK or after the retries."""

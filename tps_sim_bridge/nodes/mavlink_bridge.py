@@ -18,7 +18,6 @@ Exit codes: 0 after SIGINT/SIGTERM, 2 invalid or missing parameter (the message 
 from __future__ import annotations
 
 import math
-import statistics
 import sys
 import time
 from typing import List, Optional
@@ -289,26 +288,12 @@ def make_node_class():
 
         # -- diagnostics ----------------------------------------------------------------------
         def _diagnostics(self):
-            s, st, ladder = self.link.stats, self.session, self.session.ladder
-            now = time.monotonic()
-            hb = st.last_heartbeat_wall
-            rtt = sorted(s.rtt_s)
-            values = [("link", ladder.link), ("heartbeat_age_s", "none" if hb is None else f"{now - hb:.3f}"),
-                      ("rate_hz", f"{s.rate_hz(now):.1f}"), ("loss_fraction", f"{s.loss_fraction():.4f}"),
-                      ("lost", str(s.lost)), ("latency_rtt_median_ms",
-                                              f"{1e3 * statistics.median(rtt):.3f}" if rtt else "none"),
-                      ("foreign_sysid_ignored", str(s.foreign_sysid)), ("bad_data", str(s.bad_data)),
-                      ("signature_rejected", str(s.signature_rejected)), ("signing", str(self.link.signing)),
-                      ("failsafe", ladder.state), ("armed", str(st.armed)), ("mode", st.mode),
-                      ("setpoint_path", self.cfg.path), ("extnav_reset_counter", str(self.forwarder.reset_counter))]
-            values += [(k, str(v)) for k, v in st.counts.items()]
-            if self.last_setpoint_error:
-                values.append(("last_setpoint_error", self.last_setpoint_error))
-            level = (DiagnosticStatus.ERROR if ladder.link == "LINK_LOST" or ladder.state in ("LAND", "BRAKE")
-                     else DiagnosticStatus.WARN if ladder.state == "SETPOINT_STALE" and st.armed
-                     else DiagnosticStatus.OK)
-            status = DiagnosticStatus(level=level, name=f"{NODE_NAME}: {self.get_fully_qualified_name()}",
-                                      message=f"{ladder.link} {ladder.state}", hardware_id=self.cfg["connection.url"],
+            level, message, values = self.session.diagnostics(
+                self.link.stats, self.link.signing, self.cfg.path, self.forwarder.reset_counter,
+                self.last_setpoint_error)
+            status = DiagnosticStatus(level=getattr(DiagnosticStatus, level),
+                                      name=f"{NODE_NAME}: {self.get_fully_qualified_name()}",
+                                      message=message, hardware_id=self.cfg["connection.url"],
                                       values=[KeyValue(key=k, value=v) for k, v in values])
             msg = DiagnosticArray(status=[status])
             msg.header.stamp = self.get_clock().now().to_msg()
