@@ -35,7 +35,7 @@
     estimator_b_max: 0.5
     # 'full' is (2.4.26) as printed; with real mocap noise on the cable rate its omega block
     # biases b_hat (-0.45 N against +0.2 N in SIL, the load climbs). 'translational' keeps
-    # Phi's velocity block only: README "Readings of the thesis text", tps_control/disturbance.py
+    # Phi's velocity block only: docs/thesis.md (readings), tps_control/disturbance.py
     estimator_regressor: translational
     # TPS gains (Section 2.4.6) and the double-integrator law of Example 2.2.1
     di_u_inf: 1.3797999199359359

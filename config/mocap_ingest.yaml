@@ -26,7 +26,7 @@
     future_tolerance_s: 0.05           # clock offset allowed between mocap host and this one
     max_age_s: 0.5
     quaternion_norm_tolerance: 0.01
-    # velocity filters (constant-acceleration Kalman; lag/noise table in the README)
+    # velocity filters (constant-acceleration Kalman; lag/noise table in docs/running.md)
     position_noise_m: 0.0005
     jerk_psd: 1000.0
     attitude_noise_rad: 0.002

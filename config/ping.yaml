@@ -1,4 +1,4 @@
-# tps_ping: round-trip check of the ROS 2 stack and DDS discovery (see README "Across machines").
+# tps_ping: round-trip check of the ROS 2 stack and DDS discovery (see docs/machines.md).
 #   pong side: tps_ping --ros-args --params-file config/ping.yaml -r __ns:=/uav1 -p role:=pong
 #   ping side: tps_ping --ros-args --params-file config/ping.yaml -r __ns:=/uav1
 # '/**' applies to any node name and namespace.

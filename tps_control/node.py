@@ -1,4 +1,4 @@
-"""``tps_controller``: the thin rclpy shell around the TPS controllers (see README, Interface).
+"""``tps_controller``: the thin rclpy shell around the TPS controllers (see docs/interfaces.md).
 
 Parameters are specified in tps_control.app.config, odometry acceptance in
 tps_control.app.odom_gate, the output decision and limits in tps_control.app.safety, the modes in

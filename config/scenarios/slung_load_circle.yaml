@@ -75,6 +75,6 @@ pass_criteria:
   - mission.completed == true
   # the thesis's Fig 2.10 (attitude instant, no noise): 4.9 mm; in process with this plant's
   # 50 ms attitude loop and the mocap chain: 113 mm, +2.5 mm per ms of transport delay
-  # (test_sitl_flights); SITL runs: 150-199 mm, one above 0.2 m
+  # (test_sitl_flights); lock-step SITL runs: 134-138 mm (docs/sitl.md)
   - vehicles./uav1.tracking_error.rms_m < 0.25
   - vehicles./uav1.estimator.final_error < 0.05

@@ -27,7 +27,7 @@ DT = 0.005  # 200 Hz
 
 
 def core_controller(level: str, params=None) -> QuadrotorController:
-    """The core the node should be running, built from the YAML values (not by node_config)."""
+    """The core the node should be running, built from the YAML values (not by tps_control.app.config)."""
     P = params or yaml_params()
     tps = TPSController(di=BoundedDoubleIntegrator.scaled_to(P['di_u_inf'], k=P['di_k']),
                         v_theta=P['v_theta'], k_theta=P['k_theta'], v_omega=P['v_omega'],

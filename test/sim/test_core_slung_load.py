@@ -293,7 +293,7 @@ def test_translational_regressor_fig_2_10_noise_free():
 
 
 def test_the_node_adapter_freezes_b_hat_while_landing():
-    """controller_node tells the adapter the supervisor mode before each compute; LANDING
+    """the controller node tells the adapter the supervisor mode before each compute; LANDING
     (the load touches down, the cable goes slack) freezes b_hat, any other mode resumes."""
     from pathlib import Path
 

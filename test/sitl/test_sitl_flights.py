@@ -13,7 +13,7 @@ transport is that fixed delay whatever the machine does -- and every flight here
 a busy loop that takes one of the two cores for the whole flight (``cpu_hog``): pass/fail
 must not depend on how busy the machine is.
 
-Tolerances against the in-process simulation (README "Results"): the SITL loop adds what the
+Tolerances against the in-process simulation (docs/thesis.md, results): the SITL loop adds what the
 in-process one leaves out -- ArduCopter's attitude and rate loops between the force/rate
 command and the motors (the thesis assumes the attitude follows instantly at the force
 level), the 10 ms capture-to-setpoint delay, the 0.5 mm / 2 mrad mocap noise and the velocity
@@ -39,7 +39,7 @@ SPEED = os.environ.get('TPS_SITL_TEST_SPEED')   # real-time factor override; def
 
 # the capture -> setpoint delay of the lock-step scenarios (their lock_step_delay_s, default)
 LOCK_STEP_DELAY_S = 0.010
-# in-process figures (README "Results", tested in test_closed_loop*/test_core_*)
+# in-process figures (docs/thesis.md, tested in test/sim/test_core_*)
 INPROCESS_RMS_M = {'force': 0.047e-3, 'thrust_rates': 3.77e-3}   # torque level / rate level
 B_TRUE = 0.2
 

@@ -1,6 +1,6 @@
 """A flight bag as numpy arrays (no rclpy): what flight_report plots and measures.
 
-Recognised by type and name (README interface table); whatever is absent is simply not in
+Recognised by type and name (docs/interfaces.md); whatever is absent is simply not in
 the result and listed in ``Flight.lacks``:
 
 * ``<ns>/odom`` nav_msgs/Odometry -> :class:`Odom` per namespace (``load`` is the load);
@@ -49,7 +49,7 @@ class Setpoints:
     kind: str  # force | thrust_rates | torque
     stamp: np.ndarray  # (N,) s: the odometry stamp the controller used
     log: np.ndarray
-    values: np.ndarray  # (N, 4) as in the README table (force: f_x f_y f_z psi*; ...)
+    values: np.ndarray  # (N, 4) as in docs/interfaces.md (force: f_x f_y f_z psi*; ...)
 
 
 @dataclass

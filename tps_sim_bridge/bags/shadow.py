@@ -99,7 +99,7 @@ def build_adapter(params: dict, namespace: str):
 
 
 def setpoint_vector(level: str, msg) -> tuple:
-    """The four numbers of a setpoint message (README interface table)."""
+    """The four numbers of a setpoint message (docs/interfaces.md)."""
     if level == "thrust_rates":
         tw = msg.twist
         return (tw.linear.z, tw.angular.x, tw.angular.y, tw.angular.z)

@@ -1,6 +1,6 @@
 """The numbers of a flight report (no rclpy): a :class:`Flight` -> a JSON-able dict + Markdown.
 
-Conventions (also in the README):
+Conventions (also in docs/interfaces.md):
 
 * time axis: header stamps (s) minus the first odometry stamp; receive-time-only data
   (status strings) is put on it as is when recorder and stamps share a clock, else (they

@@ -17,7 +17,7 @@ q means less lag and more velocity noise. :func:`steady_state` gives, from the d
 algebraic Riccati equation, the gain and the velocity noise std for a stationary body, and
 :func:`velocity_response` the complex gain (hence the lag in seconds) of the velocity
 estimate against the true velocity of a sinusoid. ``bench/bench_mocap_filter.py`` prints
-both, and checks them against simulations with known truth (numbers in the README).
+both, and checks them against simulations with known truth (numbers in docs/running.md, mocap_ingest).
 
 The three axes share one covariance (same model and noise on each axis), so a step costs a
 few 3x3 products.

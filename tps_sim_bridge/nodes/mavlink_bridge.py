@@ -1,6 +1,6 @@
 """``mavlink_bridge``: ROS setpoints and mocap -> ArduPilot over MAVLink, telemetry back.
 
-A thin shell (see README, Interface): the session logic -- autopilot state, operations
+A thin shell (see docs/interfaces.md): the session logic -- autopilot state, operations
 answered after COMMAND_ACK, setpoint gating, the failsafe ladder and its stale hold -- is
 tps_sim_bridge.mavlink.session.Session; parameters in mavlink.config, encoding in
 mavlink.setpoints / mavlink.extnav, the pymavlink link in mavlink.link, NED conversion in

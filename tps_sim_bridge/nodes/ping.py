@@ -8,7 +8,7 @@ round-trip times with its own monotonic clock, prints one summary line and exits
 
     tps_ping summary: sent=20 received=20 lost=0 rtt_median_ms=0.412 rtt_p99_ms=1.020
 
-Message: ``geometry_msgs/msg/PointStamped``, re-purposed (see the README interface table):
+Message: ``geometry_msgs/msg/PointStamped``, re-purposed (see docs/interfaces.md):
 
 * ``header.stamp``    -- ping's node clock at sending (honours ``use_sim_time``); for a
   human looking at the topic only, the RTT does not use it;

@@ -4,7 +4,7 @@
 physics_rate/autopilot_rate steps -- fixed sim-time instants, so the loop is deterministic
 given the MAVLink input it is fed -- it reads the MAVLink link, runs the Copter state
 machine and the inner loops, and sends acks and telemetry. Mocap frames are captured at
-their rate from the backend's body poses. The node (``sil_plant_node``) only publishes
+their rate from the backend's body poses. The node (tps_sim_bridge.nodes.sil_plant) only publishes
 what this returns and paces it against the wall clock -- or, with a ``lockstep``
 (tps_sim_bridge.sil.lockstep), waits while :meth:`SilPlant.lock_limit` says the chain has not
 answered: setpoints are then held until their frame's capture time + the stated delay.
