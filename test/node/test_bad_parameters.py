@@ -9,7 +9,7 @@ it -- a ``-p`` override would lose against the file's ``/**`` entry; bag tools:
 import pytest
 import yaml
 
-from support.ros_helpers import REPO, Proc
+from support.ros_helpers import REPO, Proc, Result, console_script
 from tps_shell.catalog import NODES
 from tps_shell.params import BOOL, DOUBLE, INT, STRING, option
 
@@ -63,12 +63,21 @@ def test_every_node_has_cases():
 def results(tmp_path_factory, request):
     """Start every case at once; name -> (returncode, stderr)."""
     ros_env = request.getfixturevalue('ros_env_module')
-    from conftest import _console_script
-    procs = {}
-    for (entry, name, value, why), case_id in zip(CASES, IDS):
-        tmp = tmp_path_factory.mktemp(case_id.replace('.', '_'))
-        procs[case_id] = Proc(_command(_console_script, tmp, entry, name, value), env=ros_env)
-    return {case_id: p.wait(60) for case_id, p in procs.items()}
+
+    procs, results = {}, {}
+    try:
+        for (entry, name, value, why), case_id in zip(CASES, IDS):
+            tmp = tmp_path_factory.mktemp(case_id.replace('.', '_'))
+            procs[case_id] = Proc(_command(console_script, tmp, entry, name, value), env=ros_env)
+        for case_id, p in procs.items():
+            try:
+                results[case_id] = p.wait(60)
+            except AssertionError as err:          # still running: it accepted the value
+                results[case_id] = Result(None, '', str(err))
+    finally:
+        for p in procs.values():
+            p.kill()
+    return results
 
 
 @pytest.mark.ros
