@@ -182,6 +182,44 @@ def test_setpoint_stream_stops_plant_holds_position(sil_factory):
     assert not any('LAND' in f for f in cli.failsafe), cli.failsafe
 
 
+def test_setpoint_stream_stops_holds_lost_plant_levels_after_guid_timeout(sil_factory):
+    """The fallback, and the fault as the issue states it: a link that loses every
+    SET_POSITION_TARGET_LOCAL_NED (the bridge repeats its hold every 0.5 s) leaves the last
+    thrust+rate target acting until GUID_TIMEOUT = 3 s; then the plant levels the vehicle
+    (ModeGuided::angle_control_run: roll = pitch = 0 at the target yaw, climb rate 0) and, with
+    no horizontal control in that submode, coasts at the speed the open-loop seconds gave it.
+    The bridge's fence is widened here: at up to 1.5 m/s that coast left the default +-3 m box
+    in some runs 1.1-1.4 s after GUID_TIMEOUT, and the fence rung's LAND then braked at up to
+    19 deg (issue #11: the 4-17 deg first taken for a failed levelling)."""
+    bridge_port, relay_port = free_udp_port(), free_udp_port()
+    relay = UdpRelay(relay_port, bridge_port, drop_msgids={84})
+    try:
+        sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT, controller=('output_level:=thrust_rates',),
+                               bridge_params=('fence.min:=[-50.0, -50.0, -0.5]', 'fence.max:=[50.0, 50.0, 3.0]'),
+                               bridge_port=bridge_port, plant_udp_port=relay_port)
+        _hover_with_controller(sil, cli)
+        sil.procs['controller'].stop()
+        assert cli.wait_for(lambda: any('ACTIVE -> SETPOINT_STALE' in f for f in cli.failsafe), 10), cli.failsafe
+        after = _sim_wait(cli, 4.5)
+        t0, x0, y0, z0 = after[0]
+        open_loop = [a for t, a in cli.tilts if t0 <= t < t0 + 3.0]
+        levelled = [a for t, a in cli.tilts if t0 + 3.5 <= t <= t0 + 4.5]
+        coast = [s for s in after if s[0] >= t0 + 3.5]
+        speed = math.hypot(coast[-1][1] - coast[0][1], coast[-1][2] - coast[0][2]) / (coast[-1][0] - coast[0][0])
+        print(f'holds lost: {relay.dropped_ids} dropped; from z {z0:.2f} m until GUID_TIMEOUT tilt up to '
+              f'{math.degrees(max(open_loop)):.2f} deg, altitude change '
+              f'{max(abs(z - z0) for t, *_, z in after if t < t0 + 3.0) * 1e3:.0f} mm; '
+              f'after it tilt up to {math.degrees(max(levelled)):.2f} deg, coasting at {speed:.2f} m/s; '
+              f'horizontal drift over 4.5 s {max(math.hypot(x - x0, y - y0) for _, x, y, _ in after):.2f} m')
+        assert relay.dropped_ids >= 3                 # the hold went out, repeated, and was lost
+        assert levelled and max(levelled) < math.radians(2.0)
+        assert min(z for *_, z in after) > 0.05       # still in the air
+        # the window measured GUID_TIMEOUT's levelling, not a failsafe LAND's braking
+        assert cli.mode == 'GUIDED' and not any('LAND' in f for f in cli.failsafe), (cli.mode, cli.failsafe)
+    finally:
+        relay.close()
+
+
 def test_mocap_lost_commands_land(sil_factory):
     sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT, controller=('output_level:=thrust_rates',))
     _hover_with_controller(sil, cli)

@@ -143,9 +143,15 @@ class Client:
 
 class UdpRelay:
     """A UDP hop between the plant (sends to ``listen_port``) and the bridge (``udpin`` on
-    ``bridge_port``) that can drop everything in both directions: a cut radio link."""
+    ``bridge_port``) that can drop everything in both directions (``cut``: a cut radio link)
+    or the bridge's messages of the ids in ``drop_msgids`` (read by pymavlink's parser;
+    ``dropped_ids`` counts them)."""
 
-    def __init__(self, listen_port: int, bridge_port: int):
+    def __init__(self, listen_port: int, bridge_port: int, drop_msgids=()):
+        from pymavlink.dialects.v20 import ardupilotmega
+        self.parser = ardupilotmega.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.drop_msgids, self.dropped_ids = set(drop_msgids), 0
         self.a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # plant side
         self.a.bind(('127.0.0.1', listen_port))
         self.b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # bridge side
@@ -176,8 +182,16 @@ class UdpRelay:
                     continue
                 if src is self.a:
                     self.b.sendto(data, self.bridge)
+                elif self._dropped_by_id(data):
+                    self.dropped_ids += 1
                 elif self.plant is not None:
                     self.a.sendto(data, self.plant)
+
+    def _dropped_by_id(self, data: bytes) -> bool:
+        if not self.drop_msgids:
+            return False
+        msgs = self.parser.parse_buffer(data) or []
+        return any(m.get_msgId() in self.drop_msgids for m in msgs)
 
     def close(self):
         self._stop = True
