@@ -23,6 +23,11 @@ os.environ.setdefault('ROS_HOME', tempfile.mkdtemp(prefix='bench_bridge_'))
 from pymavlink import mavutil  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
+from tps_sim_bridge.mavlink.dialect import COPTER_MODES, mavlink as M  # noqa: E402
+
+# armed, with ArduCopter's base-mode flags (manual input, stabilize, custom mode)
+ARMED_FLAGS = (M.MAV_MODE_FLAG_SAFETY_ARMED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+               | M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
 RATE_HZ, SECONDS = 200.0, 20.0
 
 
@@ -57,7 +62,8 @@ def main():
         while time.monotonic() < t_end:
             now = time.monotonic()
             if now - last_hb > 0.2 and seq > 200:      # armed only once mocap flows (else LAND)
-                ap.mav.heartbeat_send(2, 3, 128 | 81, 4, 4)   # armed, GUIDED
+                ap.mav.heartbeat_send(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, ARMED_FLAGS,
+                                      COPTER_MODES['GUIDED'], M.MAV_STATE_ACTIVE)   # armed, GUIDED
                 last_hb = now
             if now >= t_next:
                 t_next += period

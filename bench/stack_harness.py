@@ -33,6 +33,11 @@ import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")
 REPO = Path(__file__).resolve().parents[1]
+from tps_sim_bridge.mavlink.dialect import COPTER_MODES, mavlink as M  # noqa: E402
+
+# armed, with ArduCopter's base-mode flags (manual input, stabilize, custom mode)
+ARMED_FLAGS = (M.MAV_MODE_FLAG_SAFETY_ARMED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+               | M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
 BIN = Path(sys.executable).parent
 NODES = {"mocap_ingest": ("tps_sim_bridge.nodes.mocap_ingest", "config/mocap_ingest.yaml", None),
          "tps_controller": ("tps_control.node", "config/controller_quadrotor.yaml", "/uav1"),
@@ -220,7 +225,8 @@ class Stack:
                         elif kind in ("VISION_POSITION_ESTIMATE", "ODOMETRY"):
                             state["extnav"] += 1
                     if state["extnav"] > 5 and now - last_hb > 0.5:
-                        ap.mav.heartbeat_send(2, 3, 128 | 81, 4, 4)   # armed, GUIDED (ArduCopter 4)
+                        ap.mav.heartbeat_send(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, ARMED_FLAGS,
+                                              COPTER_MODES['GUIDED'], M.MAV_STATE_ACTIVE)   # armed, GUIDED
                         last_hb = now
                     if now >= next_spin:              # ROS here only for the start service
                         ex.spin_once(timeout_sec=0.0)

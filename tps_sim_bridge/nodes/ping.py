@@ -178,7 +178,7 @@ def make_node_class():
 
         def __init__(self):
             super().__init__(NODE_NAME)
-            self._declare_and_validate()
+            self._load_parameters()
             ping_topic, pong_topic = topic_names(self.topic_prefix)
             full_names = []
             for t in (ping_topic, pong_topic):
@@ -210,7 +210,7 @@ def make_node_class():
                 f'rate_hz={self.rate_hz} count={self.count} payload={self.payload!r}')
 
         # -- parameters ---------------------------------------------------------------
-        def _declare_and_validate(self):
+        def _load_parameters(self):
             v = load(self, SPECS)
             for name in ('role', 'topic_prefix', 'rate_hz', 'count', 'payload',
                          'discovery_timeout_s', 'reply_timeout_s'):
