@@ -76,61 +76,67 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from pymavlink.dialects.v20.ardupilotmega import (  # noqa: F401  (sil_plant imports these from here)
+    MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SET_MESSAGE_INTERVAL, MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED)
 
 from tps_control.geometry import heading, quat_to_rot, rot_z, wrap_angle
 from tps_sim_bridge import frames_ned as fn
 
 from .pos_control import PosControl, PosControlParams, attitude_from_accel
 
-STABILIZE, GUIDED, LAND, BRAKE = 0, 4, 9, 17
-MODE_NAMES = {STABILIZE: "STABILIZE", GUIDED: "GUIDED", LAND: "LAND", BRAKE: "BRAKE"}
+STABILIZE, GUIDED, LAND, BRAKE = (mavlink.COPTER_MODE_STABILIZE, mavlink.COPTER_MODE_GUIDED,
+                                  mavlink.COPTER_MODE_LAND, mavlink.COPTER_MODE_BRAKE)
+MODE_NAMES = {m: mavlink.enums["COPTER_MODE"][m].name.removeprefix("COPTER_MODE_")
+              for m in (STABILIZE, GUIDED, LAND, BRAKE)}
 REQUIRES_POSITION = {GUIDED, BRAKE}
 # ArduCopter/mode.h: ModeStabilize::allows_arming true, ModeLand / ModeBrake false;
 # mode_guided.cpp ModeGuided::allows_arming: true for GCS (MAVLink) and scripting arming,
 # from the transmitter only with GUID_OPTIONS bit 0 -- this emulation arms only over MAVLink.
 ALLOWS_ARMING = {STABILIZE, GUIDED}
 
-# MAVLink constants (common.xml)
-MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED = 0, 2, 4, 3
-MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF, MAV_CMD_DO_SET_MODE = 21, 22, 176
-MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 400, 511, 512
-MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
-MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED = 3, 1, 7
-MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED, MAV_FRAME_BODY_FRD, MAV_FRAME_LOCAL_FRD = 8, 9, 12, 20
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+# COMPONENT_ARM_DISARM param2: 21196 is MAVLink's force value (common.xml names it only in
+# the param's description), 2989 ArduPilot's arm-without-checks (GCS_MAVLink/GCS.h).
 MAGIC_FORCE_ARM, MAGIC_FORCE_DISARM = 2989.0, 21196.0
-SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
-# SET_ATTITUDE_TARGET type_mask bits
-ATT_ROLL_RATE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_YAW_RATE_IGNORE = 1, 2, 4
-ATT_THROTTLE_IGNORE, ATT_ATTITUDE_IGNORE = 64, 128
-# SET_POSITION_TARGET_* type_mask bits
-POS_IGNORE, VEL_IGNORE, ACC_IGNORE = 0b111, 0b111000, 0b111000000
-FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = 512, 1024, 2048
-GUID_OPT_THRUST_AS_THRUST, GUID_OPT_NO_POS_XY, GUID_OPT_NO_VEL_XY = 8, 16, 32
+# SET_POSITION_TARGET_* type_mask: the three bits of each vector
+POS_IGNORE = (mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+              | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE)
+VEL_IGNORE = (mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+              | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE)
+ACC_IGNORE = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+              | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+BODY_RATES_IGNORE = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE,
+                     mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE,
+                     mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+# ArduPilot's own numbers, not MAVLink's: GUID_OPTIONS bits (mode.h) and EK3_SRC source 6
+GUID_OPT_THRUST_AS_THRUST, GUID_OPT_NO_POS_XY, GUID_OPT_NO_VEL_XY = 1 << 3, 1 << 4, 1 << 5
 EXT_NAV = 6
 
+_INT8, _INT16, _INT32, _REAL32 = (mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_INT16,
+                                  mavlink.MAV_PARAM_TYPE_INT32, mavlink.MAV_PARAM_TYPE_REAL32)
 # name -> (default, MAV_PARAM_TYPE). Defaults are ArduCopter's.
 PARAM_SPECS = {
-    "GUID_OPTIONS": (0, 6),          # INT32
-    "GUID_TIMEOUT": (3.0, 9),        # REAL32, s
-    "ATC_ANGLE_BOOST": (1, 2),       # INT8
-    "MOT_THST_HOVER": (0.35, 9),
-    "MOT_THST_EXPO": (0.65, 9),
-    "EK3_SRC1_POSXY": (3, 2),
-    "EK3_SRC1_VELXY": (3, 2),
-    "EK3_SRC1_POSZ": (1, 2),
-    "EK3_SRC1_VELZ": (3, 2),
-    "EK3_SRC1_YAW": (1, 2),
-    "WPNAV_SPEED_UP": (250.0, 9),    # cm/s
-    "WPNAV_SPEED_DN": (150.0, 9),    # cm/s
-    "LAND_SPEED": (50.0, 4),         # cm/s, INT16
-    "LAND_ALT_LOW": (1000.0, 4),     # cm
-    "ANGLE_MAX": (3000.0, 4),        # cdeg
-    "PILOT_Y_RATE": (202.5, 9),      # deg/s
-    "RC_OVERRIDE_TIME": (3.0, 9),    # s
-    "DISARM_DELAY": (10, 2),         # s, INT8 (config.h AUTO_DISARMING_DELAY 10); 0 = off
+    "GUID_OPTIONS": (0, _INT32),
+    "GUID_TIMEOUT": (3.0, _REAL32),     # s
+    "ATC_ANGLE_BOOST": (1, _INT8),
+    "MOT_THST_HOVER": (0.35, _REAL32),
+    "MOT_THST_EXPO": (0.65, _REAL32),
+    "EK3_SRC1_POSXY": (3, _INT8),
+    "EK3_SRC1_VELXY": (3, _INT8),
+    "EK3_SRC1_POSZ": (1, _INT8),
+    "EK3_SRC1_VELZ": (3, _INT8),
+    "EK3_SRC1_YAW": (1, _INT8),
+    "WPNAV_SPEED_UP": (250.0, _REAL32),  # cm/s
+    "WPNAV_SPEED_DN": (150.0, _REAL32),  # cm/s
+    "LAND_SPEED": (50.0, _INT16),        # cm/s
+    "LAND_ALT_LOW": (1000.0, _INT16),    # cm
+    "ANGLE_MAX": (3000.0, _INT16),       # cdeg
+    "PILOT_Y_RATE": (202.5, _REAL32),    # deg/s
+    "RC_OVERRIDE_TIME": (3.0, _REAL32),  # s
+    "DISARM_DELAY": (10, _INT8),         # s (config.h AUTO_DISARMING_DELAY 10); 0 = off
 }
-INT_TYPES = {1, 2, 3, 4, 5, 6}
+INT_TYPES = {mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT16,
+             mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT32, mavlink.MAV_PARAM_TYPE_INT32}
 
 
 def _constrain(x: float, lo: float, hi: float) -> float:
@@ -172,7 +178,7 @@ class Demand:
 @dataclass(frozen=True)
 class CopterConfig:
     sysid: int = 1
-    compid: int = 1
+    compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1
     require_external_nav: bool = True
     # AP_VisualOdom.h AP_VISUALODOM_TIMEOUT_MS 300: AP_VisualOdom_Backend::healthy() is
     # (now - last_update_ms) < 300 (strict); AP_VisualOdom::pre_arm_check -> "VisOdom: not healthy"
@@ -233,7 +239,8 @@ class Copter:
     def _targeted_elsewhere(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)
         tc = getattr(msg, "target_component", 0)
-        return (ts not in (0, self.cfg.sysid)) or (tc not in (0, self.cfg.compid))
+        # system 0 is broadcast (MAVLink has no enum for it), component 0 MAV_COMP_ID_ALL
+        return (ts not in (0, self.cfg.sysid)) or (tc not in (mavlink.MAV_COMP_ID_ALL, self.cfg.compid))
 
     def timeout_s(self) -> float:
         return max(float(self.params["GUID_TIMEOUT"]), 0.1)
@@ -267,39 +274,41 @@ class Copter:
 
     def _on_command_long(self, msg, t):
         self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
-                                    msg.param5, msg.param6, msg.param7], MAV_FRAME_GLOBAL_RELATIVE_ALT, t)
+                                    msg.param5, msg.param6, msg.param7], mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, t)
 
     def _on_command_int(self, msg, t):
         self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
                                     msg.x, msg.y, msg.z], msg.frame, t)
 
     def _command(self, cmd: int, p: list, frame: int, t: float) -> None:
-        if cmd == MAV_CMD_COMPONENT_ARM_DISARM:
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             self._ack(cmd, self._arm_disarm(p[0], p[1], t))
-        elif cmd == MAV_CMD_NAV_TAKEOFF:
-            if frame != MAV_FRAME_GLOBAL_RELATIVE_ALT:
-                self._ack(cmd, MAV_RESULT_DENIED)
+        elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
+            if frame != mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT:
+                self._ack(cmd, mavlink.MAV_RESULT_DENIED)
             else:
-                self._ack(cmd, MAV_RESULT_ACCEPTED if self._takeoff(float(p[6]), t) else MAV_RESULT_FAILED)
-        elif cmd == MAV_CMD_NAV_LAND:
-            self._ack(cmd, MAV_RESULT_ACCEPTED if self.set_mode(LAND, t) else MAV_RESULT_FAILED)
-        elif cmd == MAV_CMD_DO_SET_MODE:
+                ok = self._takeoff(float(p[6]), t)
+                self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_FAILED)
+        elif cmd == mavlink.MAV_CMD_NAV_LAND:
+            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED if self.set_mode(LAND, t) else mavlink.MAV_RESULT_FAILED)
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             self._ack(cmd, self._set_mode_common(int(p[0]), int(p[1]), t))
-        elif cmd in (MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE):
+        elif cmd in (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE):
             self.outbox.append(("_STREAM", {"command": cmd, "params": list(p)}))
-        elif cmd == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._ack(cmd, MAV_RESULT_ACCEPTED)
+        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
         else:
-            self._ack(cmd, MAV_RESULT_UNSUPPORTED)
+            self._ack(cmd, mavlink.MAV_RESULT_UNSUPPORTED)
 
     def _on_set_mode(self, msg, t):
-        # GCS_MAVLINK::handle_set_mode acks with command = the SET_MODE message id (11)
-        self._ack(11, self._set_mode_common(int(msg.base_mode), int(msg.custom_mode), t))
+        # GCS_MAVLINK::handle_set_mode acks with command = the SET_MODE message id
+        result = self._set_mode_common(int(msg.base_mode), int(msg.custom_mode), t)
+        self._ack(mavlink.MAVLINK_MSG_ID_SET_MODE, result)
 
     def _set_mode_common(self, base_mode: int, custom_mode: int, t: float) -> int:
-        if not base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return MAV_RESULT_UNSUPPORTED
-        return MAV_RESULT_ACCEPTED if self.set_mode(custom_mode, t) else MAV_RESULT_FAILED
+        if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        return mavlink.MAV_RESULT_ACCEPTED if self.set_mode(custom_mode, t) else mavlink.MAV_RESULT_FAILED
 
     def _on_param_request_read(self, msg, t):
         name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
@@ -344,7 +353,7 @@ class Copter:
         self._ext_sample(t, fn.ned_to_enu((msg.x, msg.y, msg.z)), math.pi / 2 - float(msg.yaw))
 
     def _on_odometry(self, msg, t):
-        if msg.frame_id != MAV_FRAME_LOCAL_FRD or msg.child_frame_id != MAV_FRAME_BODY_FRD:
+        if msg.frame_id != mavlink.MAV_FRAME_LOCAL_FRD or msg.child_frame_id != mavlink.MAV_FRAME_BODY_FRD:
             self.events.append(f"ODOMETRY frame {msg.frame_id}/{msg.child_frame_id} ignored "
                                "(ArduPilot takes only LOCAL_FRD/BODY_FRD)")
             return
@@ -381,9 +390,9 @@ class Copter:
         if self.mode != GUIDED:
             return
         m = int(msg.type_mask)
-        if m & ATT_THROTTLE_IGNORE:
+        if m & mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
             return self._guided_init(t, "SET_ATTITUDE_TARGET: thrust ignored")
-        if m & ATT_ATTITUDE_IGNORE:
+        if m & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
             R_d = None
         else:
             q = [float(c) for c in msg.q]
@@ -392,7 +401,7 @@ class Copter:
                 return self._guided_init(t, f"SET_ATTITUDE_TARGET: quaternion not unit (|q|^2={n2:.4g})")
             qn = np.array(q) / math.sqrt(n2)
             R_d = fn.rot_ned_frd_to_enu_flu(quat_to_rot(fn.from_wxyz(qn)))
-        bits = [bool(m & b) for b in (ATT_ROLL_RATE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_YAW_RATE_IGNORE)]
+        bits = [bool(m & b) for b in BODY_RATES_IGNORE]
         if not any(bits):
             rates = [float(msg.body_roll_rate), float(msg.body_pitch_rate), float(msg.body_yaw_rate)]
             if not all(map(math.isfinite, rates)):
@@ -439,16 +448,16 @@ class Copter:
         if self.mode != GUIDED:
             return
         frame = int(msg.coordinate_frame)
-        if frame not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED, MAV_FRAME_BODY_NED,
-                         MAV_FRAME_BODY_OFFSET_NED):
+        if frame not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_OFFSET_NED,
+                         mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED):
             return self._guided_init(t, f"SET_POSITION_TARGET_LOCAL_NED: frame {frame} not supported")
         m = int(msg.type_mask)
         pos_ign, vel_ign, acc_ign = bool(m & POS_IGNORE), bool(m & VEL_IGNORE), bool(m & ACC_IGNORE)
-        if m & FORCE_SET and not acc_ign:
+        if m & mavlink.POSITION_TARGET_TYPEMASK_FORCE_SET and not acc_ign:
             return self._guided_init(t, "SET_POSITION_TARGET_LOCAL_NED: force setpoints not supported")
         est = self.estimate
         yaw_now = heading(est.R) if est is not None else 0.0
-        body = frame in (MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED)
+        body = frame in (mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED)
 
         def to_enu(xyz):   # LOCAL_* frames: NED -> ENU; BODY_*: forward/right/down by yaw
             if body:
@@ -461,7 +470,7 @@ class Copter:
             p = to_enu((msg.x, msg.y, msg.z))
             if p is None:
                 return self._guided_init(t, "SET_POSITION_TARGET_LOCAL_NED: position not finite")
-            if frame != MAV_FRAME_LOCAL_NED and est is not None:
+            if frame != mavlink.MAV_FRAME_LOCAL_NED and est is not None:
                 p = p + est.p
         if not vel_ign:
             v = to_enu((msg.vx, msg.vy, msg.vz))
@@ -477,11 +486,12 @@ class Copter:
         # Left out: AutoYaw's slew-rate limit on fixed yaw and the default (no yaw, no rate)
         # yaw mode from WP_YAW_BEHAVIOR -- here the heading simply holds.
         yaw_target, yaw_rate = None, 0.0
-        yaw_given = not m & YAW_IGNORE and math.isfinite(float(msg.yaw))
+        yaw_given = not m & mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE and math.isfinite(float(msg.yaw))
         if yaw_given:
             base = self._yaw_target if self._yaw_target is not None else yaw_now
             yaw_target = wrap_angle(base - float(msg.yaw)) if body else math.pi / 2 - float(msg.yaw)
-        if not m & YAW_RATE_IGNORE and math.isfinite(float(msg.yaw_rate)) and not (yaw_given and body):
+        if (not m & mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE and math.isfinite(float(msg.yaw_rate))
+                and not (yaw_given and body)):
             yaw_rate = -float(msg.yaw_rate)
         if not pos_ign and not vel_ign:
             sub, pt, vt, at = "posvelaccel", p, v, (a if a is not None else np.zeros(3))
@@ -548,10 +558,10 @@ class Copter:
         if mode == self.mode:
             return True
         if mode not in MODE_NAMES:
-            self._text(SEV_WARNING, f"No such mode {mode}")
+            self._text(mavlink.MAV_SEVERITY_WARNING, f"No such mode {mode}")
             return False
         if self.armed and mode in REQUIRES_POSITION and not self.position_ok(t):
-            self._text(SEV_WARNING, f"Mode change failed: {MODE_NAMES[mode]} requires position")
+            self._text(mavlink.MAV_SEVERITY_WARNING, f"Mode change failed: {MODE_NAMES[mode]} requires position")
             return False
         self.mode = mode
         est = self.estimate
@@ -566,27 +576,27 @@ class Copter:
         return True
 
     def _arm_disarm(self, p1: float, p2: float, t: float) -> int:
-        if p1 == 1.0:
+        if p1 == mavlink.MAV_BOOL_TRUE:
             if self.armed:
-                return MAV_RESULT_ACCEPTED
+                return mavlink.MAV_RESULT_ACCEPTED
             if p2 != MAGIC_FORCE_ARM:
                 failure = self._arming_failure(t)
                 if failure:
-                    self._text(SEV_CRITICAL, "PreArm: " + failure)
-                    return MAV_RESULT_FAILED
+                    self._text(mavlink.MAV_SEVERITY_CRITICAL, "PreArm: " + failure)
+                    return mavlink.MAV_RESULT_FAILED
             self.armed = True
             self.auto_armed = False
             self.land_complete = True
             self._yaw_target = heading(self.estimate.R) if self.estimate is not None else None
-            return MAV_RESULT_ACCEPTED
-        if p1 == 0.0:
+            return mavlink.MAV_RESULT_ACCEPTED
+        if p1 == mavlink.MAV_BOOL_FALSE:
             if not self.armed:
-                return MAV_RESULT_ACCEPTED
+                return mavlink.MAV_RESULT_ACCEPTED
             if self.land_complete or p2 == MAGIC_FORCE_DISARM:
                 self.disarm("MAVLink")
-                return MAV_RESULT_ACCEPTED
-            return MAV_RESULT_FAILED
-        return MAV_RESULT_UNSUPPORTED
+                return mavlink.MAV_RESULT_ACCEPTED
+            return mavlink.MAV_RESULT_FAILED
+        return mavlink.MAV_RESULT_UNSUPPORTED
 
     def _arming_failure(self, t: float) -> str | None:
         if self.mode not in ALLOWS_ARMING:
@@ -604,7 +614,7 @@ class Copter:
         self.armed = False
         self.auto_armed = False
         self.takeoff_complete = False
-        self._text(SEV_INFO, f"Disarmed ({why})")
+        self._text(mavlink.MAV_SEVERITY_INFO, f"Disarmed ({why})")
 
     def _takeoff(self, alt_m: float, t: float) -> bool:
         est = self.estimate
@@ -698,7 +708,7 @@ class Copter:
         if not self.land_complete and t - self._ground_since >= self.cfg.land_detector_s:
             self.land_complete = True
             self.takeoff_complete = False
-            self._text(SEV_INFO, "Land complete")
+            self._text(mavlink.MAV_SEVERITY_INFO, "Land complete")
 
     def _auto_disarm(self, t: float, d: Demand) -> None:
         """Copter::auto_disarm_check (ArduCopter/motors.cpp): disarm after DISARM_DELAY s
