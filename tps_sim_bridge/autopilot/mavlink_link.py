@@ -24,7 +24,7 @@ ACCEPT_EVERY = 40   # polls between tries to accept a TCP client (a failing acce
 
 class MavlinkLink:
     def __init__(self, tcp_host: str = "127.0.0.1", tcp_port: int = 5760, udp_out: str = "",
-                 sysid: int = 1, compid: int = 1):
+                 sysid: int = 1, compid: int = mavlink2.MAV_COMP_ID_AUTOPILOT1):
         self.mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self._server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)

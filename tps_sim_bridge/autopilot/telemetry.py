@@ -17,20 +17,25 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from tps_sim_bridge import frames_ned as fn
 
-MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_ARDUPILOTMEGA = 2, 3
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
-FLAG_CUSTOM, FLAG_GUIDED, FLAG_STABILIZE, FLAG_MANUAL, FLAG_ARMED = 1, 8, 16, 64, 128
-MSG_IDS = {"HEARTBEAT": 0, "SYS_STATUS": 1, "ATTITUDE": 30, "ATTITUDE_QUATERNION": 31,
-           "LOCAL_POSITION_NED": 32, "BATTERY_STATUS": 147}
-STREAMS = {2: ("SYS_STATUS",), 6: ("LOCAL_POSITION_NED",), 10: ("ATTITUDE",), 12: ("BATTERY_STATUS",)}
-MAV_DATA_STREAM_ALL = 0
+# the modes whose position controller can run (base_mode GUIDED_ENABLED while it does)
+POS_CONTROL_MODES = (mavlink.COPTER_MODE_GUIDED, mavlink.COPTER_MODE_LAND, mavlink.COPTER_MODE_BRAKE)
 DEFAULT_RATES_HZ = {"HEARTBEAT": 1.0, "SYS_STATUS": 1.0, "ATTITUDE": 1.0, "ATTITUDE_QUATERNION": 0.0,
                     "LOCAL_POSITION_NED": 1.0, "BATTERY_STATUS": 1.0}
-# SYS_STATUS sensor bits: gyro, accel, mag, baro, vision position, motor outputs, AHRS, battery
-SENSORS = 1 | 2 | 4 | 8 | (1 << 11) | (1 << 15) | (1 << 21) | (1 << 25)
+MSG_IDS = {name: getattr(mavlink, "MAVLINK_MSG_ID_" + name) for name in DEFAULT_RATES_HZ}
+STREAMS = {mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS",),
+           mavlink.MAV_DATA_STREAM_POSITION: ("LOCAL_POSITION_NED",),
+           mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
+           mavlink.MAV_DATA_STREAM_EXTRA3: ("BATTERY_STATUS",)}
+SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+           | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+           | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+           | mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY)
+MAVLINK_VERSION = 3   # HEARTBEAT.mavlink_version: common.xml's <version>; pymavlink has no name for it
+UINT16_MAX, INT16_MAX = 65535, 32767   # BATTERY_STATUS "not sent" markers (cells, temperature)
 
 
 class Telemetry:
@@ -47,7 +52,7 @@ class Telemetry:
 
     # -- rate control ------------------------------------------------------------------
     def request_data_stream(self, stream_id: int, rate_hz: int, start: bool) -> None:
-        groups = STREAMS.values() if stream_id == MAV_DATA_STREAM_ALL else [STREAMS.get(stream_id, ())]
+        groups = STREAMS.values() if stream_id == mavlink.MAV_DATA_STREAM_ALL else [STREAMS.get(stream_id, ())]
         for names in groups:
             for n in names:
                 self.rates[n] = float(rate_hz) if start else 0.0
@@ -82,15 +87,16 @@ class Telemetry:
         est = copter.estimate
         ms = int(t * 1000) & 0xFFFFFFFF
         if name == "HEARTBEAT":
-            base = FLAG_CUSTOM | FLAG_STABILIZE | FLAG_MANUAL
-            if copter.mode in (4, 9, 17) and copter.pos.active_xy and copter.armed:
-                base |= FLAG_GUIDED
+            base = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+                    | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
+            if copter.mode in POS_CONTROL_MODES and copter.pos.active_xy and copter.armed:
+                base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
             if copter.armed:
-                base |= FLAG_ARMED
-            return name, dict(type=MAV_TYPE_QUADROTOR, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA,
-                              base_mode=base, custom_mode=copter.mode,
-                              system_status=MAV_STATE_STANDBY if copter.land_complete else MAV_STATE_ACTIVE,
-                              mavlink_version=3)
+                base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            status = mavlink.MAV_STATE_STANDBY if copter.land_complete else mavlink.MAV_STATE_ACTIVE
+            return name, dict(type=mavlink.MAV_TYPE_QUADROTOR, autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                              base_mode=base, custom_mode=copter.mode, system_status=status,
+                              mavlink_version=MAVLINK_VERSION)
         if name == "SYS_STATUS":
             v, i, _, rem = battery
             return name, dict(onboard_control_sensors_present=SENSORS, onboard_control_sensors_enabled=SENSORS,
@@ -100,8 +106,9 @@ class Telemetry:
                               errors_count2=0, errors_count3=0, errors_count4=0)
         if name == "BATTERY_STATUS":
             v, i, used, rem = battery
-            cells = [int(v * 1000)] + [65535] * 9
-            return name, dict(id=0, battery_function=1, type=1, temperature=32767, voltages=cells,
+            cells = [int(v * 1000)] + [UINT16_MAX] * 9
+            return name, dict(id=0, battery_function=mavlink.MAV_BATTERY_FUNCTION_ALL,
+                              type=mavlink.MAV_BATTERY_TYPE_LIPO, temperature=INT16_MAX, voltages=cells,
                               current_battery=int(i * 100), current_consumed=int(used), energy_consumed=-1,
                               battery_remaining=int(rem))
         R = fn.rot_enu_flu_to_ned_frd(est.R) if est is not None else np.eye(3)
