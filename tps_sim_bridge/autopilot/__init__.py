@@ -1,8 +1,10 @@
 """ArduCopter-like autopilot emulation for the SIL plant (no rclpy here).
 
-``copter`` (modes, arming, parameters, GUIDED rules), ``pos_control`` (the position /
-climb-rate controller of the GUIDED, LAND and BRAKE modes), ``inner_loops`` (attitude and
-rate loops, thrust mapping), ``telemetry`` (periodic MAVLink messages) and
-``mavlink_link`` (the TCP/UDP endpoint). NED/FRD appear only in ``copter``/``telemetry``,
-through ``tps_sim_bridge.frames_ned``.
+``copter`` (the ``Copter`` state machine, assembled from ``vehicle_state``: state,
+parameters and arming; ``handlers``: MAVLink input and the GUIDED message rules; ``modes``:
+mode changes and runners), ``pos_control`` (the position / climb-rate controller of the
+GUIDED, LAND and BRAKE modes), ``inner_loops`` (attitude and rate loops, thrust mapping),
+``telemetry`` (periodic MAVLink messages) and ``mavlink_link`` (the TCP/UDP endpoint).
+NED/FRD appear only in ``handlers``, ``modes`` and ``telemetry``, through
+``tps_sim_bridge.frames_ned``.
 """
