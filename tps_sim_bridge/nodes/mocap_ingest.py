@@ -75,7 +75,7 @@ def make_node_class():
             self.p = params.check(load(self, params.SPECS))
             self.source = self.p['source']
             now_ns = stamps.now_ns(self)
-            self._epoch_ns = now_ns - now_ns % 1_000_000_000   # float seconds stay exact
+            self._epoch_ns = now_ns - now_ns % stamps.NS_PER_S   # float seconds stay exact
             self.trackers: Dict[str, BodyTracker] = {}
             self.odom_pubs, self.lost_pubs, self.child_frames = {}, {}, {}
             self._subs = []
@@ -250,7 +250,7 @@ def make_node_class():
                 self._odom_cov[body] = (var, _diag6(var[0], var[1]), _diag6(var[2], var[3]))
             _, pose_cov, twist_cov = self._odom_cov[body]
             ns = self._epoch_ns + round(e.stamp * 1e9)
-            return enc.encode(ns // 1_000_000_000, ns % 1_000_000_000, e.position.tolist(),
+            return enc.encode(*stamps.split_ns(ns), e.position.tolist(),
                               e.quat_xyzw.tolist(), pose_cov, e.velocity_body.tolist(),
                               e.omega_body.tolist(), twist_cov)
 

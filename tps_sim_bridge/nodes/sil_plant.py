@@ -28,7 +28,7 @@ from typing import List, Optional
 import numpy as np
 
 from tps_control.geometry import rot_to_quat, rot_z
-from tps_shell import cdr
+from tps_shell import cdr, stamps
 from tps_shell.params import ConfigError
 from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
 from tps_sim_bridge.autopilot.copter import PARAM_SPECS, Copter, CopterConfig
@@ -152,8 +152,7 @@ def make_node_class():
         # -- publishing -------------------------------------------------------------
         @staticmethod
         def _sec_ns(t):
-            ns = int(round(t * 1e9))
-            return ns // 1_000_000_000, ns % 1_000_000_000
+            return stamps.split_ns(round(t * 1e9))
 
         def publish(self, samples, truths) -> None:
             """Mocap poses, ground truth (only while someone listens: it is for recorders)
