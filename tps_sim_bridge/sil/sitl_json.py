@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import socket
 import struct
 import sys
@@ -243,6 +244,8 @@ def main(argv=None) -> int:
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=DEFAULT_PORT)
     args = ap.parse_args(argv)
+    # SIGINT stops the server even when inherited ignored (a background job of a script)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     physics = SitlJsonPhysics(lambda: make_backend(args.engine, args.system))
     server = SitlJsonServer(physics, args.host, args.port)
     print(f"SITL JSON physics {args.engine}/{args.system} on udp {server.address[0]}:{server.address[1]}", flush=True)

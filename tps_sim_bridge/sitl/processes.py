@@ -129,6 +129,10 @@ class Supervisor:
 
         def setup():
             _pdeathsig()
+            # default SIGINT/SIGTERM in the child: a runner started in the background of a
+            # script has SIGINT ignored, a child would inherit that and not stop on SIGINT
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
             if nice:
                 os.nice(nice)
         with open(log_path, 'w') as log:
