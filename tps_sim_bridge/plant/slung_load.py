@@ -101,23 +101,42 @@ class SlungLoadPlant:
         return cable.tension(1.0 / M, 1.0 / m, L, p, v, P, V, f / M, np.zeros(3))  # gravity cancels
 
     def _field(self, y: np.ndarray, u: np.ndarray, taut: bool) -> np.ndarray:
+        """d/dt (p, v, P, V, r): (2.4.1)-(2.4.2) with the tension of the taut constraint.
+
+        Plain float arithmetic on the 15 states (numpy's per-call overhead on 3-vectors was
+        most of a closed-loop simulation's time); the same equations as :meth:`tension`.
+        """
         prm = self.params
-        M, m, L, g = prm.M, prm.m, prm.L, prm.gravity
-        p, v, P, V, r = y[0:3], y[3:6], y[6:9], y[9:12], y[12:15]
-        f = self._vehicle_force(u, r)
+        M, m, L, g, b = prm.M, prm.m, prm.L, prm.gravity, self.b
+        px, py, pz, vx, vy, vz, Px, Py, Pz, Vx, Vy, Vz, rx, ry, rz = y.tolist()
+        ux, uy, uz = u.tolist()
+        if self.k_theta_bar is None:                 # thrust along u at once: |u| + b along u
+            un = math.sqrt(ux * ux + uy * uy + uz * uz)
+            c = 1.0 + b / un if un > 0 else 0.0
+            fx, fy, fz = c * ux, c * uy, c * uz
+        else:                                        # thrust U = u^T r + b along r
+            c = ux * rx + uy * ry + uz * rz + b
+            fx, fy, fz = c * rx, c * ry, c * rz
         if taut:
-            d = P - p
-            n = d / math.sqrt(float(d @ d))
-            T = self._tension(p, v, P, V, f)
-            acc_l, acc_q = (T / m) * n - g * _E3, (f - T * n) / M - g * _E3
+            dx, dy, dz = Px - px, Py - py, Pz - pz
+            k = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
+            nx, ny, nz = k * dx, k * dy, k * dz
+            T = cable.tension(1.0 / M, 1.0 / m, L, (px, py, pz), (vx, vy, vz), (Px, Py, Pz),
+                              (Vx, Vy, Vz), (fx / M, fy / M, fz / M), (0.0, 0.0, 0.0))
+            al = (T / m * nx, T / m * ny, T / m * nz - g)
+            aq = ((fx - T * nx) / M, (fy - T * ny) / M, (fz - T * nz) / M - g)
         else:
-            acc_l, acc_q = -g * _E3, f / M - g * _E3
+            al = (0.0, 0.0, -g)
+            aq = (fx / M, fy / M, fz / M - g)
         if self.k_theta_bar is None:
-            r_dot = np.zeros(3)
-        else:
-            un = u / math.sqrt(float(u @ u))
-            r_dot = self.k_theta_bar * (un - r * float(r @ un))
-        return np.concatenate((v, acc_l, V, acc_q, r_dot))
+            rd = (0.0, 0.0, 0.0)
+        else:                                        # first-order attitude loop (2.5.26)
+            k = 1.0 / math.sqrt(ux * ux + uy * uy + uz * uz)
+            ex, ey, ez = k * ux, k * uy, k * uz
+            ru = rx * ex + ry * ey + rz * ez
+            kb = self.k_theta_bar
+            rd = (kb * (ex - rx * ru), kb * (ey - ry * ru), kb * (ez - rz * ru))
+        return np.array((vx, vy, vz, *al, Vx, Vy, Vz, *aq, *rd))
 
     def step(self, dt: float, force) -> None:
         """Advance dt (s) with the force command u = U r (N, world) held."""
