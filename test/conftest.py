@@ -6,8 +6,9 @@ Tiers, one folder each, marked by folder (``-m unit`` etc.):
 * ``sim``: in-process simulation -- control laws and plants integrated over time, the
   emulated autopilot, Lyapunov claims along trajectories (no ROS);
 * ``node``: nodes over real DDS on loopback and real sockets (processes or in-process);
-* ``sitl``: flights through the nodes against the SIL plant: the bridge's SIL flights, a
-  flown bag replayed, the scenario flights of tps_sitl (minutes).
+* ``sitl``: flights against the SIL plant: the bridge's SIL flights, a flown bag replayed
+  through the nodes, pymavlink and MAVProxy flying the emulated autopilot, the SITL runner's
+  process handling and the scenario flights of tps_sitl (minutes).
 
 ``make test-fast`` runs the first three, ``make test`` all four. Shared helpers live in
 ``support/`` (one ``spin_until``: support.spin).
@@ -56,7 +57,7 @@ TIERS = {
     'unit': 'pure cores: math, parameter tables, state machines, encoders',
     'sim': 'in-process simulation: laws and plants integrated over time (no ROS)',
     'node': 'nodes over real DDS on loopback and real sockets',
-    'sitl': 'flights through the nodes against the SIL plant (bridge flights, replay, scenarios)',
+    'sitl': 'flights against the SIL plant (bridge, replay, ground stations, the SITL runner)',
 }
 
 
