@@ -30,7 +30,7 @@ test: venv
 	mkdir -p $(ROS_HOME_DIR)
 	$(ROS_ENV) $(PY) -m pytest -q test
 
-# everything but the SITL flights: unit, in-process simulation, nodes over DDS
+# everything but the flights against the SIL plant: unit, in-process simulation, nodes over DDS
 test-fast: venv
 	mkdir -p $(ROS_HOME_DIR)
 	$(ROS_ENV) $(PY) -m pytest -q test/unit test/sim test/node

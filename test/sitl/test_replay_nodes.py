@@ -83,10 +83,11 @@ OUTPUTS = [ODOM, *controller_topics(NS_TIMER), *controller_topics(NS_ODOM)]
 PLANT_PARAMS = ['mavlink.tcp_port:=0', 'mavlink.require_external_nav:=false',
                 'mocap.position_noise_m:=0.0', 'mocap.attitude_noise_rad:=0.0',
                 f'real_time_factor:={RATE}', 'mocap.rate_hz:=100.0']
-# identical in the recording and the replay: sim time; the staleness timeouts widened 3x as
-# tps_sitl's scenarios do (a descheduled process must not look like a mocap outage)
-INGEST_PARAMS = ['use_sim_time:=true', 'stale_timeout_s:=0.3']
-CTRL_PARAMS = ['use_sim_time:=true', 'odom_timeout_s:=0.3']
+# identical in the recording and the replay: sim time; the staleness timeouts widened 10x
+# (a descheduled process must not look like a mocap outage: this flight is not lock-step, and
+# a 0.35 s sim-time stall of the plant once made a controller leave and re-enter HOLD)
+INGEST_PARAMS = ['use_sim_time:=true', 'stale_timeout_s:=1.0']
+CTRL_PARAMS = ['use_sim_time:=true', 'odom_timeout_s:=1.0']
 # the second controller: the same YAML, evaluated on each odometry, in its own namespace
 # but on the first one's odometry
 CTRL_ODOM_PARAMS = [*CTRL_PARAMS, 'trigger:=odometry', f'odom_topic:={ODOM}',
