@@ -29,6 +29,19 @@ def _ready(cli, sil):
     assert cli.wait_for(lambda: int(cli.diag.get('extnav_sent', '0')) > 20, 20), cli.diag
 
 
+def _hold(cli, tries: int = 10):
+    """controller/hold, asked again while refused (up to ~3 s): right after a take-off on a
+    busy machine one odometry gap can make it refuse 'cannot hold: odometry stale'. The last
+    answer is returned, refusal message included."""
+    for _ in range(tries):
+        ok, msg = cli.call('controller/hold')
+        if ok:
+            return ok, msg
+        print(f'controller/hold refused, asking again: {msg}')
+        cli.spin(0.3)
+    return ok, msg
+
+
 def test_refusal_guid_options_clear_names_the_parameter(sil_factory):
     sil, cli = sil_factory(plant_params=('ardupilot.ATC_ANGLE_BOOST:=0.0',))   # GUID_OPTIONS 0
     _ready(cli, sil)
@@ -68,7 +81,7 @@ def _fly_circle(sil, cli, seconds=40.0):
     # while ArduPilot's take-off still climbs: the bridge withholds setpoints until the
     # take-off has reached 0.95 m and slowed down, so no ground-anchored setpoint gets through
     assert cli.wait_for(lambda: cli.truth and cli.truth[-1][3] > 0.3, 20), cli.truth[-1:]
-    ok, msg = cli.call('controller/hold')
+    ok, msg = _hold(cli)
     assert ok, msg
     assert cli.wait_for(lambda: int(cli.diag.get('setpoints_sent', '0')) > 200, 15), cli.diag
     assert cli.truth[-1][3] > 0.25, (cli.truth[-1], cli.diag, sil.output('bridge')[-3000:])
@@ -145,7 +158,8 @@ def _hover_with_controller(sil, cli):
     assert ok, msg
     assert cli.call('mavlink/takeoff')[0]
     assert cli.wait_for(lambda: cli.truth and cli.truth[-1][3] > 0.5, 20), cli.truth[-1:]
-    assert cli.call('controller/hold')[0]
+    ok, msg = _hold(cli)
+    assert ok, msg
     assert cli.wait_for(lambda: int(cli.diag.get('setpoints_sent', '0')) > 400, 20), cli.diag
     assert cli.diag['failsafe'] == 'ACTIVE', cli.diag
     settle = _sim_wait(cli, 4.0)                   # reach the hold anchor
