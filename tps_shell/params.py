@@ -177,13 +177,18 @@ def option(spec: ParamSpec) -> str:
     return "--" + spec.name.replace("_", "-")
 
 
+def _dest(spec: ParamSpec) -> str:
+    """The argparse attribute of a spec's option."""
+    return spec.name.replace(".", "_")
+
+
 def add_options(parser, specs: Iterable[ParamSpec]) -> None:
     """Add one argparse option per spec (a flag for BOOL); values are checked by
     :func:`parse_options`, so the message and exit code are those of a bad parameter."""
     for spec in specs:
         shown = "required" if spec.default is REQUIRED else f"default {spec.default!r}"
         help_ = f"{spec.description} ({shown}{'; ' + spec.constraint if spec.constraint else ''})"
-        dest = spec.name.replace(".", "_")
+        dest = _dest(spec)
         if spec.kind == BOOL:
             parser.add_argument(option(spec), dest=dest, action="store_true", default=None, help=help_)
         elif spec.kind in _CLI_TYPE:
@@ -198,6 +203,6 @@ def parse_options(parser, args, specs: Iterable[ParamSpec]) -> dict:
     the program through ``parser.error`` (exit code 2) with the ConfigError's message."""
     specs = tuple(specs)
     try:
-        return collect(specs, {s.name: getattr(args, s.name.replace(".", "_")) for s in specs})
+        return collect(specs, {s.name: getattr(args, _dest(s)) for s in specs})
     except ConfigError as err:
         parser.error(str(err))

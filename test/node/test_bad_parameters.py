@@ -15,36 +15,34 @@ from tps_shell.params import BOOL, DOUBLE, INT, STRING, option
 
 
 def _bad_values(entry):
-    """(spec name, bad value as text, what is wrong) triples for one node."""
+    """(spec, bad value, what is wrong) triples for one node."""
     specs = entry.specs()
     cases = []
     ranged = next((s for s in specs if s.kind in (DOUBLE, INT) and s.hi is not None), None)
     if ranged is not None:
         over = ranged.hi + 1 if ranged.kind == INT else ranged.hi * 2.0 + 1.0
-        cases.append((ranged.name, over, 'above the range'))
+        cases.append((ranged, over, 'above the range'))
     choice = next((s for s in specs if s.kind == STRING and s.choices), None)
     if choice is not None:
-        cases.append((choice.name, 'no_such_choice', 'not a choice'))
+        cases.append((choice, 'no_such_choice', 'not a choice'))
     typed = next((s for s in specs if s.kind in (DOUBLE, INT) and s is not ranged), ranged)
     if typed is not None:
-        cases.append((typed.name, 'not_a_number', 'wrong type'))
+        cases.append((typed, 'not_a_number', 'wrong type'))
     return cases
 
 
 CASES = [(entry, *case) for entry in NODES for case in _bad_values(entry)]
-IDS = [f'{e.executable}-{name}-{why.replace(" ", "_")}' for e, name, _, why in CASES]
+IDS = [f'{e.executable}-{spec.name}-{why.replace(" ", "_")}' for e, spec, _, why in CASES]
 
 
-def _command(console_script, tmp_path, entry, name, value):
+def _command(console_script, tmp_path, entry, spec, value):
     exe = console_script(entry.executable)
     if entry.executable == 'bag_record':
-        spec = next(s for s in entry.specs() if s.name == name)
         return [exe, '-o', tmp_path / 'bag', '/a', option(spec), str(value)]
     if entry.executable == 'bag_replay':
-        spec = next(s for s in entry.specs() if s.name == name)
         return [exe, tmp_path / 'no_bag', option(spec), str(value)]
     doc = yaml.safe_load((REPO / entry.config).read_text())
-    doc['/**']['ros__parameters'][name] = value
+    doc['/**']['ros__parameters'][spec.name] = value
     params = tmp_path / 'params.yaml'
     params.write_text(yaml.safe_dump(doc))
     return [exe, '--ros-args', '--params-file', params]
@@ -52,7 +50,7 @@ def _command(console_script, tmp_path, entry, name, value):
 
 def test_every_node_has_cases():
     """The schema yields at least a range and a type case for every node of the catalog."""
-    by_node = {e.executable: [why for n, (ee, _, _, why) in enumerate(CASES) if ee is e] for e in NODES}
+    by_node = {e.executable: [why for ee, _, _, why in CASES if ee is e] for e in NODES}
     assert set(by_node) >= {'tps_controller', 'mocap_ingest', 'mavlink_bridge', 'sil_plant',
                             'tps_ping', 'bag_record', 'bag_replay'}
     for exe, whys in by_node.items():
@@ -66,9 +64,9 @@ def results(tmp_path_factory, request):
 
     procs, results = {}, {}
     try:
-        for (entry, name, value, why), case_id in zip(CASES, IDS):
+        for (entry, spec, value, why), case_id in zip(CASES, IDS):
             tmp = tmp_path_factory.mktemp(case_id.replace('.', '_'))
-            procs[case_id] = Proc(_command(console_script, tmp, entry, name, value), env=ros_env)
+            procs[case_id] = Proc(_command(console_script, tmp, entry, spec, value), env=ros_env)
         for case_id, p in procs.items():
             try:
                 results[case_id] = p.wait(60)
@@ -81,13 +79,14 @@ def results(tmp_path_factory, request):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('entry,name,value,why', CASES, ids=IDS)
-def test_bad_parameter_exits_2_naming_it(results, entry, name, value, why):
-    r = results[IDS[CASES.index((entry, name, value, why))]]
-    named = f"'{name}'" in r.stderr or f'{option(next(s for s in entry.specs() if s.name == name))}' in r.stderr
-    assert r.returncode == 2 and named, (entry.executable, name, value, r.returncode, r.stderr[-800:])
+@pytest.mark.parametrize('case_id,entry,spec,value', [(i, e, s, v) for i, (e, s, v, _) in zip(IDS, CASES)],
+                         ids=IDS)
+def test_bad_parameter_exits_2_naming_it(results, case_id, entry, spec, value):
+    r = results[case_id]
+    named = f"'{spec.name}'" in r.stderr or option(spec) in r.stderr
+    assert r.returncode == 2 and named, (entry.executable, spec.name, value, r.returncode, r.stderr[-800:])
 
 
 def test_bool_options_are_flags():
     """A BOOL option takes no value (its bad-value case would be meaningless): none above."""
-    assert all(next(s for s in e.specs() if s.name == n).kind != BOOL for e, n, _, _ in CASES)
+    assert all(spec.kind != BOOL for _, spec, _, _ in CASES)
