@@ -4,8 +4,10 @@ Stable public API:
 
     from tps_control import TPSController, BoundedDoubleIntegrator
     from tps_control import QuadrotorParams, QuadrotorController, trajectories
+    from tps_control import ForceDisturbanceEstimator
 """
 from tps_control import trajectories
+from tps_control.disturbance import ForceDisturbanceEstimator, ThrustDisturbanceEstimator
 from tps_control.double_integrator import BoundedDoubleIntegrator, DoubleIntegratorJet
 from tps_control.errors import ControllerDomainError, ControllerInputError, TrajectoryError
 from tps_control.quadrotor import QuadrotorCommand, QuadrotorController, QuadrotorParams
@@ -14,7 +16,7 @@ from tps_control.tps import BarrierVTheta, LinearVTheta, TPSController, TPSOutpu
 
 __all__ = [
     "BarrierVTheta", "BoundedDoubleIntegrator", "ControllerDomainError", "ControllerInputError",
-    "DoubleIntegratorJet", "LinearVTheta", "OmegaPolynomial", "QuadrotorCommand",
+    "DoubleIntegratorJet", "ForceDisturbanceEstimator", "LinearVTheta", "OmegaPolynomial", "QuadrotorCommand",
     "QuadrotorController", "QuadrotorParams", "SigmoidSaturation", "TPSController", "TPSOutput",
-    "TrajectoryError", "trajectories",
+    "ThrustDisturbanceEstimator", "TrajectoryError", "trajectories",
 ]

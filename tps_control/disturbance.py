@@ -1,4 +1,5 @@
-"""Disturbance estimation with a smooth projection (thesis (2.4.24)-(2.4.28), later (2.6.28)).
+"""Disturbance estimation with a smooth projection (thesis (2.4.24)-(2.4.28), later (2.6.28)),
+and its 3-D force form for the quadrotor (``ForceDisturbanceEstimator``).
 
 The thesis cites "Proj as defined in [55]" without printing it. Used here: the smooth
 projection operator of Pomet & Praly (1992), in the form popularised by Lavretsky
@@ -35,7 +36,7 @@ import math
 
 import numpy as np
 
-from tps_control.errors import finite_scalar, non_negative, positive
+from tps_control.errors import finite_scalar, finite_vector, non_negative, positive
 
 
 def smooth_projection(y, b_hat, b_max: float, eps: float):
@@ -51,7 +52,47 @@ def smooth_projection(y, b_hat, b_max: float, eps: float):
     return y
 
 
-class ThrustDisturbanceEstimator:
+class _ProjectedEstimator:
+    """What both estimators share: gain, bound, freeze/resume and the hold-interval clock.
+
+    The controller calls ``advance_to(t)`` before evaluating its law (b_hat over the last
+    hold interval, with the y it held) and ``hold(y)`` after (the regressor for the next
+    interval). A gap longer than ``max_step`` s (an outage, a refused state, output withheld)
+    is integrated as max_step only: y belongs to a command that was not held that long.
+    """
+
+    def __init__(self, k_b: float, eps: float | None, b_max: float | None, max_step: float):
+        self.k_b = positive("k_b", k_b)
+        self.eps = None if eps is None else positive("eps", eps)
+        self.b_max = None if b_max is None else non_negative("b_max", b_max)
+        self.max_step = positive("max_step", max_step)
+        self.frozen = False
+        self._t_last: float | None = None
+        self.y_held = None
+
+    @property
+    def bound(self) -> float:
+        """|b_hat| never exceeds bound = b_max + eps."""
+        return self.b_max + self.eps
+
+    def freeze(self) -> None:
+        self.frozen = True
+
+    def resume(self) -> None:
+        self.frozen = False
+
+    def advance_to(self, t: float) -> None:
+        """Integrate b_hat from the last call's time to t with the held y."""
+        if self._t_last is not None and self.y_held is not None:
+            self.advance(min(t - self._t_last, self.max_step), self.y_held)
+        self._t_last = t
+
+    def hold(self, y) -> None:
+        """The regressor y for the coming hold interval."""
+        self.y_held = y
+
+
+class ThrustDisturbanceEstimator(_ProjectedEstimator):
     """Estimate b_hat of a constant thrust disturbance b (N), |b| <= b_max, (2.4.24)-(2.4.28).
 
     The composite Lyapunov function is (2.4.27) V_xtilde = V_x + (b - b_hat)^2 / k_b. If the
@@ -70,32 +111,18 @@ class ThrustDisturbanceEstimator:
     REGRESSORS = ("full", "translational")
 
     def __init__(self, k_b: float = 5.0, eps: float = 0.3, b_max: float = 0.5, b_hat: float = 0.0,
-                 regressor: str = "full"):
+                 regressor: str = "full", max_step: float = 0.05):
         if regressor not in self.REGRESSORS:
             raise ValueError(f"regressor = {regressor!r}: not one of {list(self.REGRESSORS)}")
         self.regressor = regressor
-        self.k_b = positive("k_b", k_b)
-        self.eps = positive("eps", eps)
-        self.b_max = non_negative("b_max", b_max)
-        self.frozen = False
+        super().__init__(k_b, eps, b_max, max_step)
         self.reset(b_hat)
-
-    @property
-    def bound(self) -> float:
-        """b_hat never leaves [-bound, bound], bound = b_max + eps."""
-        return self.b_max + self.eps
 
     def reset(self, b_hat: float = 0.0) -> None:
         b_hat = finite_scalar("b_hat", b_hat)
         if abs(b_hat) > self.bound:
             raise ValueError(f"b_hat = {b_hat} outside |b_hat| <= b_max + eps = {self.bound}")
         self.b_hat = b_hat
-
-    def freeze(self) -> None:
-        self.frozen = True
-
-    def resume(self) -> None:
-        self.frozen = False
 
     def rate(self, y: float) -> float:
         """b_hat' = (k_b/2) Proj(y, b_hat)."""
@@ -109,3 +136,66 @@ class ThrustDisturbanceEstimator:
         b = self.b_hat + dt * self.rate(y)
         # the continuous law keeps |b_hat| <= bound; an Euler step can overshoot by O(dt^2)
         self.b_hat = math.copysign(min(abs(b), self.bound), b)
+
+
+class ForceDisturbanceEstimator(_ProjectedEstimator):
+    """Estimate a constant world force b (N) on a quadrotor (wind, a mis-set mass, a thrust
+    model error), |b| <= b_max: the design of 2.4 carried to a 3-D force entering v'.
+
+    b enters the quadrotor's TPS (2.3.20) as e_v' = T r - g(t) + b/m, i.e. x' = f_x + Phi b with
+    Phi = (0, I/m, 0, 0). The controller flies g_hat(t) = g(t) - b_hat/m (with g_hat' carrying
+    -b_hat'/m), so the TPS sees the mismatch (b - b_hat)/m. With y = dV[(0, e_k, 0, 0)]_k the
+    velocity gradient of the level's V (V_x, or V_xbar at rate level) and the extended
+
+        V_tilde = V + |b - b_hat|^2 / (k_b m^2),
+
+    V_tilde' = -W + (b - b_hat)^T (y - 2 b_hat' / (k_b m)) / m, so the update law
+
+        b_hat' = (k_b m / 2) Proj(y, b_hat)
+
+    gives V_tilde' = -W + (b - b_hat)^T (y - Proj(y, b_hat)) / m <= -W. In acceleration units,
+    (b_hat/m)' = (k_b/2) Proj(y, .): k_b does not depend on the vehicle's mass, which is why
+    the same default serves an IRIS and a 30 g vehicle. The claim is exact at rate level
+    (with omega = omega_cl); at torque level tau uses g_hat'' = g'' (b_hat'' is not known), so
+    V_tilde' <= -W holds up to a term in b_hat'' -- checked along simulated flights.
+
+    ``b_max`` (N) defaults to 30 % of the vehicle's weight and ``eps`` to b_max / 10; both
+    are fixed when the controller binds the estimator to its vehicle (``bind``).
+    """
+
+    def __init__(self, k_b: float = 4.0, b_max: float | None = None, eps: float | None = None,
+                 b_hat=(0.0, 0.0, 0.0), max_step: float = 0.05):
+        super().__init__(k_b, eps, b_max, max_step)
+        self.mass: float | None = None
+        self._b_hat0 = finite_vector("b_hat", b_hat)
+        self.b_hat = self._b_hat0.copy()
+
+    def bind(self, mass: float, gravity: float) -> "ForceDisturbanceEstimator":
+        """Fix the vehicle mass (kg) and the default bounds; the controller calls this."""
+        self.mass = positive("mass", mass)
+        if self.b_max is None:
+            self.b_max = 0.3 * mass * gravity
+        if self.eps is None:
+            self.eps = 0.1 * self.b_max if self.b_max > 0.0 else 0.01 * mass * gravity
+        self.reset(self._b_hat0)
+        return self
+
+    def reset(self, b_hat=(0.0, 0.0, 0.0)) -> None:
+        b_hat = finite_vector("b_hat", b_hat)
+        if self.b_max is not None and float(np.linalg.norm(b_hat)) > self.bound:
+            raise ValueError(f"|b_hat| = {np.linalg.norm(b_hat):.4g} N outside b_max + eps = {self.bound:.4g} N")
+        self.b_hat = b_hat
+
+    def rate(self, y) -> np.ndarray:
+        """b_hat' = (k_b m / 2) Proj(y, b_hat) (N/s); zero while frozen."""
+        if self.frozen:
+            return np.zeros(3)
+        return (0.5 * self.k_b * self.mass) * smooth_projection(y, self.b_hat, self.b_max, self.eps)
+
+    def advance(self, dt: float, y) -> None:
+        """Euler step of length dt (s) with y held; no-op while frozen."""
+        if self.frozen or not dt > 0.0:
+            return
+        b = self.b_hat + dt * self.rate(finite_vector("y", y))
+        size = float(np.linalg.norm(b))
+        self.b_hat = b if size <= self.bound else b * (self.bound / size)

@@ -55,3 +55,11 @@ def non_negative(name: str, x) -> float:
     if not np.isfinite(value) or value < 0.0:
         raise ValueError(f"{name} must be a finite non-negative number, got {x!r}")
     return value
+
+
+def non_negative_vector(name: str, x) -> tuple[float, float, float]:
+    """Three finite non-negative numbers (a per-axis coefficient), or ValueError naming it."""
+    a = np.asarray(x, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a < 0.0):
+        raise ValueError(f"{name} must be three finite numbers >= 0, got {x!r}")
+    return tuple(a.tolist())

@@ -152,9 +152,8 @@ class SlungLoadController:
         self.estimator = ThrustDisturbanceEstimator() if estimator == "default" else estimator
         self.cable_tolerance = positive("cable_tolerance", cable_tolerance)
         self._g_e3 = params.gravity * _E3
-        self.max_estimator_step = positive("max_estimator_step", max_estimator_step)
-        self._t_last: float | None = None
-        self._y_last = 0.0
+        if self.estimator is not None:
+            self.estimator.max_step = positive("max_estimator_step", max_estimator_step)
         # one loop of a periodic reference, a minute otherwise (use check_reference for more)
         horizon = getattr(trajectory, "period", None) or 60.0
         self.min_reference_tension = check_reference(params, trajectory, self.tps, horizon)
@@ -171,11 +170,8 @@ class SlungLoadController:
                 f"(tolerance {self.cable_tolerance} m): mocap glitch or slack cable"
             )
         est = self.estimator
-        if est is not None and self._t_last is not None:  # b_hat over the last hold interval
-            # A longer gap (an outage, a refused state, output withheld) is not integrated
-            # over: y belongs to a force that was not held that long.
-            est.advance(min(t - self._t_last, self.max_estimator_step), self._y_last)
-        self._t_last = t
+        if est is not None:  # b_hat over the last hold interval
+            est.advance_to(t)
         b_hat = est.b_hat if est is not None else 0.0
         ref = self.trajectory.sample(t)
         n, omega = cable_state(P, V, p, v, prm.L)
@@ -194,7 +190,7 @@ class SlungLoadController:
         if est is not None:  # y = dV_x[Phi] for the next hold interval (2.4.26)
             d_v = (float(n @ r) / (prm.M + prm.m)) * n
             d_omega = np.cross(n, r) / (prm.M * prm.L) if est.regressor == "full" else _ZERO
-            self._y_last = self.tps.lyapunov_derivative(out, d_v, d_omega)
+            est.hold(self.tps.lyapunov_derivative(out, d_v, d_omega))
         U = U_norm - b_hat
         return SlungLoadCommand(
             force_world=U * r, thrust=U, attitude=r, b_hat=b_hat, tension=tension,

@@ -180,18 +180,23 @@ class TPSController:
                          arr(e_omega), c.xi, arr(c.di.u), c.di.V, c.di.W, c)
 
     def lyapunov_derivative(self, out: TPSOutput, d_v, d_omega) -> float:
-        """Directional derivative of V_x (2.2.43) at ``out``'s state along (0, d_v, 0, d_omega).
+        """Directional derivative of ``out.V`` at ``out``'s state along (0, d_v, 0, d_omega).
 
         Used by disturbance estimators: a disturbance that enters v' and omega' as
-        (d_v, d_omega) b changes V_x at the rate dV_x[(0, d_v, 0, d_omega)] b.
+        (d_v, d_omega) b changes V_x at the rate dV_x[(0, d_v, 0, d_omega)] b. For an output
+        computed with torque=False, V is V_xbar (2.2.33), which has no omega block: d_omega
+        must then be zero.
         """
         c = out._steps
-        if c.e_omega is None:
-            raise ValueError("lyapunov_derivative needs an output computed with torque=True")
-        d_v, d_omega = tuple(map(float, d_v)), tuple(map(float, d_omega))
+        d_v = tuple(map(float, d_v))
         d_wcl, d_xi = c.d_omega_cl(0.0, (0.0, 0.0, 0.0), d_v, (0.0, 0.0, 0.0))
-        dV_di = dot(c.di.q, d_v)
-        return dV_di + c.Vt1 * d_xi + self.v_omega * dot(c.e_omega, cross(c.n, sub(d_omega, d_wcl)))
+        dV_bar = dot(c.di.q, d_v) + c.Vt1 * d_xi
+        if c.e_omega is None:
+            if any(map(float, d_omega)):
+                raise ValueError("V_xbar (torque=False) has no omega block: d_omega must be zero")
+            return dV_bar
+        d_omega = tuple(map(float, d_omega))
+        return dV_bar + self.v_omega * dot(c.e_omega, cross(c.n, sub(d_omega, d_wcl)))
 
     def _checked(self, p, v, n, omega, g, g_dot, g_ddot):
         names = ("p", "v", "n", "omega", "g", "g_dot", "g_ddot")

@@ -35,7 +35,7 @@ def core_controller(level: str, params=None) -> QuadrotorController:
     traj = trajectories.Circle(center=P['trajectory.center'], radius=P['trajectory.radius'],
                                period=P['trajectory.period'], phase=P['trajectory.phase'],
                                yaw=P['trajectory.yaw'], yaw_rate=P['trajectory.yaw_rate'])
-    return QuadrotorController(QuadrotorParams(P['mass'], np.diag(P['inertia']), P['gravity']), traj,
+    return QuadrotorController(QuadrotorParams(P['mass'], np.diag(P['inertia']), gravity=P['gravity']), traj,
                                tps=tps, level='torque' if level == 'torque' else 'rate',
                                k_yaw=P['k_yaw'], k_yaw_rate=P['k_yaw_rate'])
 

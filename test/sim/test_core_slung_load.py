@@ -214,7 +214,7 @@ def test_estimator_does_not_integrate_over_a_gap():
     rate = (b1 - 0.0) / 0.005
     assert abs(rate) > 1e-3
     b2 = ctrl.update(3.005, P, np.zeros(3), p, np.zeros(3)).b_hat
-    assert abs(b2 - b1) <= abs(rate) * 1.5 * ctrl.max_estimator_step
+    assert abs(b2 - b1) <= abs(rate) * 1.5 * ctrl.estimator.max_step
 
 
 # -- the estimator's regressor under measurement noise --------------------------------------
@@ -236,7 +236,7 @@ def test_translational_regressor_is_the_velocity_block_of_dV_phi():
         for reg in ("full", "translational"):
             ctrl = SlungLoadController(PRM, traj, estimator=ThrustDisturbanceEstimator(regressor=reg))
             cmd = ctrl.update(0.0, P, V, p, v)
-            ys[reg] = ctrl._y_last
+            ys[reg] = ctrl.estimator.y_held
         r = cmd.attitude
         d_v = (n @ r) / (PRM.M + PRM.m) * n
         ref = traj.sample(0.0)

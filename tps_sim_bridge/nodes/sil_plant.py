@@ -77,7 +77,8 @@ def make_node_class():
         def _build_plant(self):
             from tps_sim_bridge.plant.backends import make_backend
             from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
-            from tps_sim_bridge.plant.realism import BatteryParams, RealismParams, VehicleRealism, Wind
+            from tps_sim_bridge.plant.realism import (BatteryParams, RealismParams, RotorDragParams,
+                                                      VehicleRealism, Wind)
             from tps_sim_bridge.sil.plant import BatteryModel, SilPlant
             p = self.p
             name = p['vehicle_name']
@@ -95,14 +96,18 @@ def make_node_class():
             except (ValueError, TypeError) as e:
                 raise ConfigError('backend', str(e)) from None
             backend.t = p['initial_time_s']  # start the sim clock there
-            wind = None
-            if p['realism.wind_drag'] > 0.0:
-                wind = Wind(mean=tuple(p['realism.wind_mean']), drag={name: p['realism.wind_drag']})
+            wind = drag = None
+            if p['realism.wind_drag'] > 0.0 or any(p['realism.wind_mean']):
+                wind = Wind(mean=tuple(p['realism.wind_mean']),
+                            drag={name: p['realism.wind_drag']} if p['realism.wind_drag'] > 0.0 else {})
+            if any(p['realism.rotor_drag']):
+                drag = RotorDragParams(tuple(p['realism.rotor_drag']), p['vehicle.mass'])
             try:
                 pack = BatteryParams(capacity_ah=p['battery.capacity_mah'] / 1000.0) if p['realism.battery_sag'] else None
                 backend = VehicleRealism(backend, RealismParams(
                     motor_time_constant=p['realism.motor_time_constant'], battery=pack,
-                    thrust_disturbance=p['realism.thrust_disturbance'], wind=wind, pushes=p['realism.pushes']))
+                    thrust_disturbance=p['realism.thrust_disturbance'], wind=wind, rotor_drag=drag,
+                    pushes=p['realism.pushes']))
             except ValueError as e:
                 raise ConfigError('realism', str(e)) from None
             ap_params = {k: p[f'ardupilot.{k}'] for k in PARAM_SPECS}

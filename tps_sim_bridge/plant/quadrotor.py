@@ -1,11 +1,12 @@
 """Quadrotor rigid body (thesis (2.3.6)) with actuator limits and an optional rate loop.
 
-    p' = v,  v' = (T/m) R e3 - g e3 + F_ext/m,  R' = R S(omega),
+    p' = v,  v' = (T/m) R e3 - g e3 + a_drag + F_ext/m,  R' = R S(omega),
     omega' = J^-1 (tau - S(omega) J omega)            (inner_loop = "torque")
     omega' = (sat(omega_cmd) - omega) / tau_rate        (inner_loop = "rate": an autopilot
                                                           rate loop as a first-order lag)
 
-World ENU, body FLU, SI units. Integrated with RKMK4 on SO(3) (``so3_integrator``, on
+a_drag is the rotor drag of tps_sim_bridge.plant.aero (``rotor_drag``, 1/s at hover
+thrust; zero by default), in still air. World ENU, body FLU, SI units. Integrated with RKMK4 on SO(3) (``so3_integrator``, on
 plain floats: this steps at 1200 Hz in the SIL plant); inputs are held constant over a step
 (zero-order hold).
 """
@@ -17,10 +18,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tps_control import rot3
-from tps_control.errors import finite_scalar, finite_vector, positive
+from tps_control.errors import finite_scalar, finite_vector, non_negative_vector, positive
 from tps_control.geometry import is_rotation
 from tps_control.quadrotor import IRIS_INERTIA, IRIS_MASS
 
+from tps_sim_bridge.plant.aero import rotor_drag_accel
 from tps_sim_bridge.plant.so3_integrator import rkmk4_step_floats
 
 INNER_LOOPS = ("torque", "rate")
@@ -29,7 +31,8 @@ INNER_LOOPS = ("torque", "rate")
 @dataclass(frozen=True)
 class QuadrotorPlantParams:
     """Vehicle parameters and limits. thrust_max (N); torque_max (N m, per axis);
-    rate_max (rad/s, per axis, rate loop only); rate_time_constant (s); F_ext (N, world)."""
+    rate_max (rad/s, per axis, rate loop only); rate_time_constant (s); F_ext (N, world);
+    rotor_drag (d_x, d_y, d_z) (1/s, plant.aero)."""
 
     mass: float = IRIS_MASS
     inertia: np.ndarray = field(default_factory=lambda: IRIS_INERTIA.copy())
@@ -40,6 +43,7 @@ class QuadrotorPlantParams:
     rate_time_constant: float = 0.05
     rate_max: np.ndarray = field(default_factory=lambda: np.array((6.0, 6.0, 3.0)))
     F_ext: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rotor_drag: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         for name in ("mass", "gravity", "thrust_max", "rate_time_constant"):
@@ -55,6 +59,7 @@ class QuadrotorPlantParams:
                 raise ValueError(f"{name} must be positive, got {lim}")
             object.__setattr__(self, name, lim)
         object.__setattr__(self, "F_ext", finite_vector("F_ext", self.F_ext))
+        object.__setattr__(self, "rotor_drag", non_negative_vector("rotor_drag (1/s)", self.rotor_drag))
         if self.inner_loop not in INNER_LOOPS:
             raise ValueError(f"inner_loop must be one of {INNER_LOOPS}, got {self.inner_loop!r}")
 
@@ -118,9 +123,12 @@ class QuadrotorPlant:
             def omega_dot(w):
                 return (k * (ux - w[0]), k * (uy - w[1]), k * (uz - w[2]))
 
+        drag, s_T = prm.rotor_drag, T / (prm.mass * g)
+
         def f(t, x, R):   # plain floats: x = (p, v, omega), R a rot3 matrix (body z = column 2)
             w = x[6:9]
-            return (*x[3:6], c * R[0][2] + ax, c * R[1][2] + ay, c * R[2][2] - g + az,
+            dx, dy, dz = rotor_drag_accel(R, x[3:6], s_T, drag) if any(drag) else (0.0, 0.0, 0.0)
+            return (*x[3:6], c * R[0][2] + ax + dx, c * R[1][2] + ay + dy, c * R[2][2] - g + az + dz,
                     *omega_dot(w)), w
 
         s = self.state

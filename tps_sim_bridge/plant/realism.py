@@ -18,7 +18,11 @@ steps the backend. Per step, in this order:
    wind w(t) = mean + a 1 - cos gust (``Wind``); applied as the impulse F dt at the start of
    the step (momentum-exact for a force held over the step). A vehicle resting on the
    ground is held by friction: no wind on it then;
-6. scheduled pushes (t, body, impulse N s, world): applied once, at the start of the step
+6. rotor drag (``RotorDragParams``): the H-force and climb-rate loss of
+   tps_sim_bridge.plant.aero on the vehicle, for the thrust it produces this step and its
+   air velocity v - w(t); an impulse at the start of the step, like the wind. Not on the
+   ground;
+7. scheduled pushes (t, body, impulse N s, world): applied once, at the start of the step
    that contains t.
 
 World ENU, body FLU, SI units. No rclpy.
@@ -30,8 +34,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tps_control.errors import finite_scalar, finite_vector, non_negative, positive
+from tps_control.errors import finite_scalar, finite_vector, non_negative, non_negative_vector, positive
 
+from tps_sim_bridge.plant.aero import rotor_drag_accel
 from tps_sim_bridge.plant.backends import PhysicsBackend
 
 
@@ -137,6 +142,21 @@ class Wind:
 
 
 @dataclass(frozen=True)
+class RotorDragParams:
+    """Rotor drag per unit mass d = (d_x, d_y, d_z) (1/s at hover thrust, body axes) of a
+    vehicle of ``mass`` kg: its hover thrust m g scales the horizontal part (plant.aero)."""
+
+    d: tuple
+    mass: float
+    gravity: float = 9.81
+
+    def __post_init__(self):
+        object.__setattr__(self, "d", non_negative_vector("rotor_drag (1/s)", self.d))
+        positive("rotor drag mass", self.mass)
+        positive("gravity", self.gravity)
+
+
+@dataclass(frozen=True)
 class ScheduledPush:
     """An impulse (N s, world) on ``body`` at time t (s)."""
 
@@ -159,6 +179,7 @@ class RealismParams:
     battery: BatteryParams | None = None
     thrust_disturbance: float = 0.0  # N along body z
     wind: Wind | None = None
+    rotor_drag: RotorDragParams | None = None
     pushes: tuple = ()
 
     def __post_init__(self):
@@ -232,6 +253,7 @@ class VehicleRealism:
             self.battery.update(dt, T)
         T = T + prm.thrust_disturbance
         self._apply_wind(dt)
+        self._apply_rotor_drag(dt, T)
         self._apply_pushes(dt)
         self.thrust, self.torque = T, tau
         self.backend.step(dt, T, tau)
@@ -282,6 +304,15 @@ class VehicleRealism:
             if body == getattr(b, "vehicle_name", None) and b.on_ground:
                 continue
             b.apply_impulse(body, c * (w - velocities[body]) * dt)
+
+    def _apply_rotor_drag(self, dt: float, thrust: float) -> None:
+        drag, b = self.params.rotor_drag, self.backend
+        if drag is None or b.on_ground:
+            return
+        s = b.vehicle()
+        v_air = s.v if self.params.wind is None else s.v - self.params.wind.velocity(b.t)
+        a = rotor_drag_accel(s.R.tolist(), v_air.tolist(), thrust / (drag.mass * drag.gravity), drag.d)
+        b.apply_impulse(b.vehicle_name, np.array(a) * (drag.mass * dt))
 
     def _apply_pushes(self, dt: float) -> None:
         t_end = self.backend.t + dt

@@ -113,8 +113,12 @@ SPECS = (
               [6.0, 6.0, 3.0], length=3),
     ParamSpec('load.initial_offset', DOUBLE_ARRAY, 'load start relative to the vehicle (m, ENU); '
               'inside L = slack', [0.0, 0.0, 0.0], length=3),
-    ParamSpec('realism.wind_mean', DOUBLE_ARRAY, 'mean wind velocity (m/s, world ENU)',
+    ParamSpec('realism.wind_mean', DOUBLE_ARRAY, 'mean wind velocity (m/s, world ENU): '
+              'pushes through realism.wind_drag and sets the air rotor drag sees',
               [0.0, 0.0, 0.0], length=3),
+    ParamSpec('realism.rotor_drag', DOUBLE_ARRAY, 'rotor drag per unit mass (d_x, d_y, d_z) at '
+              'hover thrust (1/s, body axes; H-force scales with thrust: plant.aero); IRIS about '
+              '(0.14, 0.14, 0.05); 0 = none', [0.0, 0.0, 0.0], length=3),
     ParamSpec('mocap.occlusions', STRING_ARRAY, "occlusion windows 'body t_start t_end' (sim s; "
               "body '*' = all)", []),
     ParamSpec('realism.pushes', STRING_ARRAY, "impulses 't body ix iy iz' (sim s, body name, N s "
@@ -151,6 +155,8 @@ def check(p: dict) -> dict:
         p['realism.pushes'] = tuple(parse_push(s) for s in p['realism.pushes'] if s.strip())
     except ValueError as e:
         raise ConfigError('realism.pushes', str(e)) from None
+    if min(p['realism.rotor_drag']) < 0.0:
+        raise ConfigError('realism.rotor_drag', f"{p['realism.rotor_drag']} must be >= 0 on every axis")
     hover = p['vehicle.mass'] * 9.81 / p['vehicle.thrust_max']
     if hover >= 1.0:
         raise ConfigError('vehicle.thrust_max', f"{p['vehicle.thrust_max']} N cannot lift "
