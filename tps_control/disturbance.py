@@ -156,8 +156,10 @@ class ForceDisturbanceEstimator(_ProjectedEstimator):
     gives V_tilde' = -W + (b - b_hat)^T (y - Proj(y, b_hat)) / m <= -W. In acceleration units,
     (b_hat/m)' = (k_b/2) Proj(y, .): k_b does not depend on the vehicle's mass, which is why
     the same default serves an IRIS and a 30 g vehicle. The claim is exact at rate level
-    (with omega = omega_cl); at torque level tau uses g_hat'' = g'' (b_hat'' is not known), so
-    V_tilde' <= -W holds up to a term in b_hat'' -- checked along simulated flights.
+    with omega = omega_cl (y does not depend on g_hat', so b_hat' enters g_hat' without an
+    algebraic loop). At torque level tau would need g_hat'' and so b_hat'' (which depends on
+    the unknown b); flown without it, b_hat ran to its bound in simulation: the quadrotor
+    controller accepts this estimator at rate level only.
 
     ``b_max`` (N) defaults to 30 % of the vehicle's weight and ``eps`` to b_max / 10; both
     are fixed when the controller binds the estimator to its vehicle (``bind``).

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tps_control.errors import positive
 from tps_control.saturations import OmegaPolynomial, SigmoidSaturation
 
 
@@ -90,6 +91,28 @@ class BoundedDoubleIntegrator:
         ref = cls(k=k)
         f = float(u_inf) / ref.u_inf
         return cls(SigmoidSaturation(0.25 * f), SigmoidSaturation(0.70 * f), k)
+
+    @classmethod
+    def with_linear_gains(cls, k_p: float, k_d: float, sigma_bar: float = 0.5,
+                          rho_bar: float = 3.0) -> "BoundedDoubleIntegrator":
+        """The bounded law whose linearisation at the origin is u = -k_p p - k_d v (1/s^2, 1/s):
+        to compare with (or replace) a linear PD law at equal small-error gains.
+
+        Near 0, u = -rho'(0)(v + sigma'(0) p) - k sigma'(0) p - sigma'(0) v, so with slopes
+        s = sigma'(0), rho_l = rho'(0): k_d = rho_l + s, k_p = s (rho_l + k). Chosen here:
+        s = min(k_d/2, k_p/k_d) (then rho_l = k_d - s > 0 and k = k_p/s - rho_l > 0 whenever
+        k_p < k_d^2), the saturation levels sigma_bar (m/s) and rho_bar (m/s^2), and Omega
+        linear on [-sigma_bar, sigma_bar].
+        """
+        k_p, k_d = positive("k_p", k_p), positive("k_d", k_d)
+        if not k_p < k_d * k_d:
+            raise ValueError(f"k_p = {k_p} must be below k_d^2 = {k_d * k_d} for this construction")
+        s = min(0.5 * k_d, k_p / k_d)
+        rho_l = k_d - s
+        k = k_p / s - rho_l
+        sigma_bar, rho_bar = positive("sigma_bar", sigma_bar), positive("rho_bar", rho_bar)
+        return cls(SigmoidSaturation(sigma_bar, sigma_bar / s), SigmoidSaturation(rho_bar, rho_bar / rho_l),
+                   k, OmegaPolynomial(sigma_bar))
 
     def control(self, p, v) -> np.ndarray:
         """u(p, v) of (2.2.52)-(2.2.53), per axis."""

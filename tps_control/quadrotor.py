@@ -147,6 +147,11 @@ class QuadrotorController:
             raise ValueError(f"level must be one of {LEVELS}, got {level!r}")
         if estimator is not None and not isinstance(estimator, ForceDisturbanceEstimator):
             raise ValueError(f"estimator must be None or a ForceDisturbanceEstimator, got {estimator!r}")
+        if estimator is not None and level != "rate":
+            # tau would need g_hat'' (b_hat'', unknown); in simulation b_hat ran to its bound
+            # within 2 s at torque level (docs/thesis.md)
+            raise ValueError("the force-disturbance estimator needs level 'rate' (thrust + body rates "
+                             "or force setpoints): at torque level it is not supported")
         self.params = params
         self.trajectory = trajectory
         self.tps = tps if tps is not None else TPSController()
@@ -174,7 +179,7 @@ class QuadrotorController:
             est.advance_to(t)
             b_hat = est.b_hat.copy()
             g = g - b_hat / prm.mass
-            if est.y_held is not None:   # b_hat' of the coming hold interval, with the y held
+            if est.y_held is not None:   # b_hat' over the coming hold interval
                 g_dot = g_dot - est.rate(est.y_held) / prm.mass
         self.tps.check_gravity(g)
         torque_level = self.level == "torque"
