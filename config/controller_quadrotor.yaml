@@ -23,6 +23,15 @@
     mass: 1.442
     inertia: [0.0347563, 0.0458929, 0.0977]
     gravity: 9.81
+    # rotor drag per unit mass (1/s, body axes): IRIS-like (RotorS iris: 0.14 /s horizontal;
+    # climb term estimated); fit your vehicle's from a flight bag with
+    # `python -m tps_sim_bridge.bags.drag_fit BAG --mass 1.442`. [0, 0, 0]
+    # flies the law of (2.3.20) without drag.
+    rotor_drag: [0.14, 0.14, 0.05]
+    # constant-force estimator (wind, mass and thrust-model errors): force / thrust_rates only
+    use_force_estimator: true
+    force_estimator_k_b: 4.0
+    force_estimator_b_max: 0.0     # N; 0 = 30 % of the weight (4.2 N here)
     # TPS gains (Section 2.4.6) and the double-integrator law of Example 2.2.1
     di_u_inf: 1.3797999199359359
     di_k: 1.0

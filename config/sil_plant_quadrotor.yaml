@@ -20,6 +20,7 @@
     vehicle.thrust_expo: 0.65
     vehicle.initial_position: [0.0, 0.0, 0.0]
     vehicle.initial_yaw: 0.0
+    realism.rotor_drag: [0.14, 0.14, 0.05]   # IRIS-like rotor drag (1/s at hover; plant/aero.py)
     inner.attitude_model: pid
     inner.ang_p: [4.5, 4.5, 4.5]
     inner.rate_p: [25.0, 25.0, 10.0]

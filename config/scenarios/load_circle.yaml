@@ -18,6 +18,7 @@ nodes:
     parameters:
       backend: model
       system: slung_load
+      realism.rotor_drag: [0.0, 0.0, 0.0]   # the load laws (2.4, 2.5) have no drag model: not yet
       load.mass: 0.145
       load.cable_length: 0.9
       ardupilot.GUID_OPTIONS: 8.0

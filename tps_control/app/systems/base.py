@@ -13,7 +13,7 @@ import numpy as np
 
 from tps_control.app.config import ControllerConfig
 from tps_shell.params import ConfigError
-from tps_control.app.supervisor import Anchor
+from tps_control.app.supervisor import LANDING_MODE, Anchor
 
 # controller/state layout: these first, then the adapter's own labels
 COMMON_STATE_LABELS = ("t", "stamp", "age", "thrust", "tilt", "sat_thrust", "sat_tilt")
@@ -61,3 +61,25 @@ class SystemAdapter:
 
     def set_mode(self, mode: str) -> None:
         """The supervisor mode of the coming compute() (tps_control.app.supervisor.MODES)."""
+
+
+class EstimatingAdapter(SystemAdapter):
+    """An adapter whose ``core.estimator`` (or None) is a disturbance estimator
+    (tps_control.disturbance): frozen while LANDING -- touch-down puts the ground's push into
+    the model's mismatch -- resumed in any other mode, reset by controller/reset_estimator.
+    ``estimator_switch`` names the parameter that turns it on."""
+
+    estimator_switch = ""
+
+    def set_mode(self, mode: str) -> None:
+        est = self.core.estimator
+        if est is not None:
+            est.freeze() if mode == LANDING_MODE else est.resume()
+
+    def reset_estimator(self) -> tuple[bool, str]:
+        est = self.core.estimator
+        if est is None:
+            return False, f"{self.estimator_switch} is false: no estimator to reset"
+        old = np.round(est.b_hat, 4).tolist()
+        est.reset()
+        return True, f"b_hat reset to 0 (was {old} N)"

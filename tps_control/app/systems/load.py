@@ -21,8 +21,8 @@ from tps_control.geometry import heading
 from tps_shell.params import BOOL, DOUBLE, DOUBLE_ARRAY, STRING, ConfigError, ParamSpec
 from tps_control.saturated_load import SaturatedGains, SaturatedLoadController
 from tps_control.slung_load import SlungLoadController, SlungLoadParams
-from tps_control.app.supervisor import LANDING_MODE, Anchor
-from tps_control.app.systems.base import Command, SystemAdapter
+from tps_control.app.supervisor import Anchor
+from tps_control.app.systems.base import Command, EstimatingAdapter, SystemAdapter
 
 CABLE_PARAMS = (
     ParamSpec("load_mass", DOUBLE, "load mass m (kg)", lo=0.0, hi=100.0, lo_open=True),
@@ -73,8 +73,9 @@ class _LoadAdapter(SystemAdapter):
         return cmd, (*e, float(np.linalg.norm(e)))
 
 
-class SlungLoadAdapter(_LoadAdapter):
+class SlungLoadAdapter(_LoadAdapter, EstimatingAdapter):
     name = "slung_load"
+    estimator_switch = "use_estimator"
     params = LOAD_PARAMS
     state_labels = ("e_x", "e_y", "e_z", "e_norm", "V", "W", "xi", "ref_x", "ref_y", "ref_z",
                     "yaw_ref", "b_hat", "tension")
@@ -98,20 +99,6 @@ class SlungLoadAdapter(_LoadAdapter):
                    *cmd.reference, cmd.yaw_reference, cmd.b_hat, cmd.tension)
         return Command(cmd.force_world, cmd.thrust, None, None, cmd.yaw_reference, monitor)
 
-    def set_mode(self, mode: str) -> None:
-        # LANDING ends with the load on the ground and the cable slack: the model (2.4.23)
-        # no longer holds, so b_hat is frozen (kept for the next flight phase)
-        est = self.core.estimator
-        if est is not None:
-            est.freeze() if mode == LANDING_MODE else est.resume()
-
-    def reset_estimator(self) -> tuple[bool, str]:
-        est = self.core.estimator
-        if est is None:
-            return False, "use_estimator is false: no estimator to reset"
-        old = est.b_hat
-        est.reset(0.0)
-        return True, f"b_hat reset to 0 (was {old:.4g} N)"
 
 
 SATURATED_PARAMS = CABLE_PARAMS + (
