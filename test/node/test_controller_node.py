@@ -35,7 +35,8 @@ def core_controller(level: str, params=None) -> QuadrotorController:
     traj = trajectories.Circle(center=P['trajectory.center'], radius=P['trajectory.radius'],
                                period=P['trajectory.period'], phase=P['trajectory.phase'],
                                yaw=P['trajectory.yaw'], yaw_rate=P['trajectory.yaw_rate'])
-    return QuadrotorController(QuadrotorParams(P['mass'], np.diag(P['inertia']), gravity=P['gravity']), traj,
+    return QuadrotorController(QuadrotorParams(P['mass'], np.diag(P['inertia']), rotor_drag=P['rotor_drag'],
+                                               gravity=P['gravity']), traj,
                                tps=tps, level='torque' if level == 'torque' else 'rate',
                                k_yaw=P['k_yaw'], k_yaw_rate=P['k_yaw_rate'])
 
@@ -271,6 +272,27 @@ def test_tracking_lost_withholds_output(make):
     assert h.spin_until(lambda: h.last_request() == 'NONE') and len(h.setpoints) > n
 
 
+def test_force_estimator_runs_and_resets(make):
+    """use_force_estimator (as config/controller_quadrotor.yaml ships it): b_hat in
+    controller/state moves while tracking, controller/reset_estimator zeroes it."""
+    h = make(params=('use_force_estimator:=true',))
+    sent = {}
+    t0 = started(h, sent)
+    fly(h, 1, 40, sent)
+    assert h.spin_until(lambda: len(h.state_rows()[1]) > 30)
+    labels, rows = h.state_rows()
+    cols = [labels.index(f'b_hat_{a}') for a in 'xyz']
+    moved = np.abs(rows[-1, cols]).max()
+    assert moved > 0.0 and np.all(np.isfinite(rows[:, cols]))
+    res = h.call('reset_estimator')
+    assert res.success and res.message.startswith('b_hat reset to 0 (was [')
+    n = len(rows)
+    fly(h, 40, 41, sent)
+    assert h.spin_until(lambda: len(h.state_rows()[1]) > n)
+    assert np.abs(h.state_rows()[1][-1, cols]).max() < moved
+    assert t0 == T0
+
+
 def test_services(make):
     h = make()
     res = h.call('start')
@@ -282,7 +304,7 @@ def test_services(make):
     res = h.call('hold')
     assert res.success and res.message.startswith('HOLD output=on: hold requested: holding (')
     res = h.call('reset_estimator')
-    assert (res.success, res.message) == (False, "system 'quadrotor' has no estimator")
+    assert (res.success, res.message) == (False, "use_force_estimator is false: no estimator to reset")
     assert h.call('start').success and h.last_status().startswith('TRACKING')
     res = h.call('land')
     assert res.success and 'LANDING output=on: land requested: descending to z=0.00' in res.message

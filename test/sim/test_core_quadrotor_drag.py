@@ -147,3 +147,32 @@ def test_estimator_defaults_bounds_freeze_reset_and_levels():
         QuadrotorParams(rotor_drag=(0.1, math.nan, 0.0))
     assert QuadrotorController(QuadrotorParams(), REFERENCES[0], level="rate").update(
         0.0, np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3)).b_hat is None
+
+
+def test_the_thesis_circle_on_an_iris_with_drag():
+    """The SITL quadrotor scenarios' flight in process: thesis gains (2.4.6), the 1 m / 10 s
+    circle, rate level with a 50 ms rate loop, a plant with IRIS-like rotor drag (plant.aero).
+    With the drag model and the estimator (config/controller_quadrotor.yaml) the RMS over
+    [30, 40] s is that of the vehicle without drag (3.77 mm, test_core_quadrotor); without
+    them the drag's 0.09 m/s^2 against the soft k_p = 0.425 /s^2 costs decimetres."""
+    from tps_sim_bridge.plant.aero import IRIS_ROTOR_DRAG
+    circle = trajectories.Circle(center=(0, 0, 1), radius=1.0, period=10.0)
+    rms = {}
+    for label, drag, est in (("compensated", IRIS_ROTOR_DRAG, ForceDisturbanceEstimator()),
+                             ("uncompensated", (0.0, 0.0, 0.0), None)):
+        ctrl = QuadrotorController(QuadrotorParams(rotor_drag=drag), circle, level="rate", estimator=est)
+        plant = QuadrotorPlant(QuadrotorPlantParams(inner_loop="rate", rate_time_constant=0.05,
+                                                    rotor_drag=IRIS_ROTOR_DRAG),
+                               QuadrotorState(p=np.array((0.0, 0.0, 1.0))))
+        rms[label] = fly_quadrotor(ctrl, plant, 40.0).rms_position_error(30.0, 40.0)
+    # torque level (the in-process stand-in for the force-level SITL flight): drag feedforward
+    # only, the estimator needs rate level
+    ctrl = QuadrotorController(QuadrotorParams(rotor_drag=IRIS_ROTOR_DRAG), circle, level="torque")
+    plant = QuadrotorPlant(QuadrotorPlantParams(rotor_drag=IRIS_ROTOR_DRAG), QuadrotorState(p=np.array((0.0, 0.0, 1.0))))
+    rms["torque"] = fly_quadrotor(ctrl, plant, 40.0).rms_position_error(30.0, 40.0)
+    print(f"IRIS circle with drag: rate level compensated {rms['compensated'] * 1e3:.2f} mm, "
+          f"uncompensated {rms['uncompensated'] * 1e3:.1f} mm; torque level with the drag "
+          f"feedforward {rms['torque'] * 1e3:.2f} mm")
+    assert rms["compensated"] < 0.005
+    assert rms["uncompensated"] > 10 * rms["compensated"]
+    assert rms["torque"] < 0.001

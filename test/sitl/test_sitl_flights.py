@@ -39,8 +39,10 @@ SPEED = os.environ.get('TPS_SITL_TEST_SPEED')   # real-time factor override; def
 
 # the capture -> setpoint delay of the lock-step scenarios (their lock_step_delay_s, default)
 LOCK_STEP_DELAY_S = 0.010
-# in-process figures (docs/thesis.md, tested in test/sim/test_core_*)
-INPROCESS_RMS_M = {'force': 0.047e-3, 'thrust_rates': 3.77e-3}   # torque level / rate level
+# in-process figures on the IRIS-like drag plant with the shipped compensation (docs/thesis.md,
+# tested in test/sim/test_core_quadrotor_drag.py): torque level with the drag feedforward /
+# rate level with feedforward and force estimator
+INPROCESS_RMS_M = {'force': 0.23e-3, 'thrust_rates': 3.70e-3}
 B_TRUE = 0.2
 
 

@@ -6,6 +6,9 @@ participant to discover) or as a console-script process started by the test.
 """
 from __future__ import annotations
 
+import atexit
+import shutil
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,7 +31,23 @@ from std_msgs.msg import Bool, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 REPO = Path(__file__).resolve().parents[2]
-QUAD_YAML = REPO / 'config' / 'controller_quadrotor.yaml'
+SHIPPED_QUAD_YAML = REPO / 'config' / 'controller_quadrotor.yaml'
+
+
+def _stateless_copy() -> Path:
+    """The shipped file with the force estimator off (everything else as shipped): the node
+    tests compare each setpoint with a stateless core evaluated out of order, which an
+    estimator's state would not match. test_force_estimator_runs_and_resets turns it on."""
+    raw = yaml.safe_load(SHIPPED_QUAD_YAML.read_text())
+    raw['/**']['ros__parameters']['use_force_estimator'] = False
+    folder = tempfile.mkdtemp(prefix='tps_quad_yaml_')
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    path = Path(folder) / 'controller_quadrotor.yaml'
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
+QUAD_YAML = _stateless_copy()
 NS = '/uav1'
 BODY = 'uav1/base_link'
 
