@@ -110,7 +110,7 @@ def _tolerance(level):
 
 @pytest.mark.parametrize('level', ['force', 'thrust_rates'])
 def test_quadrotor_circle(tmp_path, ros_env, console_script, level):
-    r, result, s, _ = _fly(tmp_path, ros_env, console_script, _short(tmp_path, f'quadrotor_circle_{level}'))
+    r, result, s, out = _fly(tmp_path, ros_env, console_script, _short(tmp_path, f'quadrotor_circle_{level}'))
     assert r.returncode == 0, _explain(r, result)
     tr = s['vehicles']['/uav1']['tracking_error']
     tol = _tolerance(level)
@@ -123,6 +123,13 @@ def test_quadrotor_circle(tmp_path, ros_env, console_script, level):
     sp = s['vehicles']['/uav1']['setpoints']
     assert sp['rate_hz'] > 150                      # the controller's 200 Hz arrived
     assert result['mission']['completed'] and result['mission']['disarmed']
+    if level == 'thrust_rates':
+        # the plant's rotor drag, identified back from the flight's bag (bags/drag_fit.py)
+        from tps_sim_bridge.bags.drag_fit import fit_bag
+        plant = yaml.safe_load((REPO / 'config' / 'sil_plant_quadrotor.yaml').read_text())['/**']['ros__parameters']
+        fit = fit_bag(out / 'bag', '/uav1', mass=plant['vehicle.mass'], start_s=10.0)
+        print(f'rotor drag from the bag: {np.round(fit.d, 4)} (plant {plant["realism.rotor_drag"]})')
+        assert np.allclose(fit.d[:2], plant['realism.rotor_drag'][:2], rtol=0.1)
 
 
 def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):
