@@ -176,3 +176,24 @@ def test_the_thesis_circle_on_an_iris_with_drag():
     assert rms["compensated"] < 0.005
     assert rms["uncompensated"] > 10 * rms["compensated"]
     assert rms["torque"] < 0.001
+
+
+def test_the_node_adapter_estimates_only_while_tracking():
+    """config/controller_quadrotor.yaml as shipped: b_hat moves in TRACKING only; in the
+    automatic first HOLD (the vehicle may be on the ground or in the autopilot's take-off,
+    the bridge withholding these setpoints) and while LANDING it is kept."""
+    from pathlib import Path
+
+    from tps_sim_bridge.bags.shadow import build_adapter, yaml_parameters
+    yaml = Path(__file__).resolve().parents[2] / 'config' / 'controller_quadrotor.yaml'
+    adapter, _, _ = build_adapter(yaml_parameters([yaml]), '/uav1')
+    est = adapter.core.estimator
+    assert est is not None
+    class Sample:   # the vehicle 1 m below the circle's start: y != 0
+        p, v, R, omega = np.array((0.0, 0.0, 0.0)), np.zeros(3), np.eye(3), np.zeros(3)
+    for mode, moves in (('HOLD', False), ('TRACKING', True), ('LANDING', False), ('HOLD', False)):
+        adapter.set_mode(mode)
+        b0 = est.b_hat.copy()
+        for k in range(4):
+            adapter.compute(10.0 * len(mode) + 0.005 * k, {'vehicle': Sample})
+        assert (not np.array_equal(est.b_hat, b0)) == moves, (mode, b0, est.b_hat)

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from support.bridge_harness import GOOD_AUTOPILOT, Client, Sil, UdpRelay, free_udp_port
+from support.bridge_harness import GOOD_AUTOPILOT, LOCK_STEP, Client, Sil, UdpRelay, free_udp_port
 
 pytestmark = pytest.mark.ros
 
@@ -110,7 +110,9 @@ def _circle_errors(window):
 
 @pytest.mark.parametrize('path,level', [('rates', 'thrust_rates'), ('attitude', 'force'), ('accel', 'force')])
 def test_circle_through_the_plant(sil_factory, path, level):
-    sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT, bridge_params=(f'setpoint_path:={path}',),
+    # lock-step (the SITL scenarios' mode): the errors do not depend on how busy the machine
+    # is -- paced by the wall clock alone a loaded run once reached 0.156 m at the force level
+    sil, cli = sil_factory(plant_params=GOOD_AUTOPILOT + LOCK_STEP, bridge_params=(f'setpoint_path:={path}',),
                            controller=(f'output_level:={level}',))
     window = _fly_circle(sil, cli)
     radial, vertical = _circle_errors(window)

@@ -18,6 +18,7 @@ BRIDGE_YAML = REPO / 'config' / 'mavlink_bridge.yaml'
 CONTROLLER_YAML = REPO / 'config' / 'controller_quadrotor.yaml'
 # autopilot set-up a thrust path needs (the plant's YAML has ArduPilot's defaults there)
 GOOD_AUTOPILOT = ('ardupilot.GUID_OPTIONS:=8.0', 'ardupilot.ATC_ANGLE_BOOST:=0.0')
+LOCK_STEP = ('lock_step.enabled:=true',)   # the SITL scenarios' mode (sil/lockstep.py)
 
 
 def _cmd(exe, yaml, params, ns=None):

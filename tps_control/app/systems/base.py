@@ -13,7 +13,7 @@ import numpy as np
 
 from tps_control.app.config import ControllerConfig
 from tps_shell.params import ConfigError
-from tps_control.app.supervisor import LANDING_MODE, Anchor
+from tps_control.app.supervisor import LANDING_MODE, MODES, Anchor
 
 # controller/state layout: these first, then the adapter's own labels
 COMMON_STATE_LABELS = ("t", "stamp", "age", "thrust", "tilt", "sat_thrust", "sat_tilt")
@@ -65,16 +65,19 @@ class SystemAdapter:
 
 class EstimatingAdapter(SystemAdapter):
     """An adapter whose ``core.estimator`` (or None) is a disturbance estimator
-    (tps_control.disturbance): frozen while LANDING -- touch-down puts the ground's push into
-    the model's mismatch -- resumed in any other mode, reset by controller/reset_estimator.
-    ``estimator_switch`` names the parameter that turns it on."""
+    (tps_control.disturbance): it integrates only in the modes ``estimator_modes`` and is
+    frozen (kept) in the others, reset by controller/reset_estimator. ``estimator_switch``
+    names the parameter that turns it on."""
 
     estimator_switch = ""
+    # default: frozen while LANDING only -- touch-down puts the ground's push into the model's
+    # mismatch
+    estimator_modes = tuple(m for m in MODES if m != LANDING_MODE)
 
     def set_mode(self, mode: str) -> None:
         est = self.core.estimator
         if est is not None:
-            est.freeze() if mode == LANDING_MODE else est.resume()
+            est.resume() if mode in self.estimator_modes else est.freeze()
 
     def reset_estimator(self) -> tuple[bool, str]:
         est = self.core.estimator

@@ -1,13 +1,13 @@
 """The ``quadrotor`` system: position and yaw tracking of one quadrotor (Section 2.3), with
 the rotor-drag feedforward and the force-disturbance estimator (tps_control.quadrotor,
-tps_control.disturbance): frozen while LANDING (the ground pushes back at touch-down),
-reset by controller/reset_estimator."""
+tps_control.disturbance): integrating only in TRACKING, kept in the other modes, reset by
+controller/reset_estimator."""
 from __future__ import annotations
 
 import numpy as np
 
 from tps_control.app.config import ControllerConfig, inertia_matrix
-from tps_control.app.supervisor import Anchor
+from tps_control.app.supervisor import TRACKING_MODE, Anchor
 from tps_control.app.systems.base import Command, EstimatingAdapter
 from tps_control.geometry import heading
 from tps_control.disturbance import ForceDisturbanceEstimator
@@ -37,6 +37,11 @@ class QuadrotorAdapter(EstimatingAdapter):
 
     name = "quadrotor"
     estimator_switch = "use_force_estimator"
+    # Only while flying the trajectory: before it, the autopilot may be flying its own
+    # take-off while the bridge withholds this controller's setpoints, and an estimate
+    # integrated then winds up against the ground and the climb (seen in SIL: b_hat_z at its
+    # bound, the vehicle dropped when the setpoints began). A HOLD keeps the last estimate.
+    estimator_modes = (TRACKING_MODE,)
     levels = ("force", "thrust_rates", "torque")
     params = QUADROTOR_PARAMS
     state_labels = ("e_x", "e_y", "e_z", "e_norm", "e_yaw", "V", "W", "xi",
