@@ -51,7 +51,8 @@ def controller(label: str, veh: Vehicle, trajectory=CIRCLE):
     if label == "SE(3)":
         return SE3RateController(veh.mass, trajectory, K_P, K_D, K_R)
     feedforward = label in ("TPS drag feedforward", "TPS compensated")
-    estimator = ForceDisturbanceEstimator() if label in ("TPS estimator", "TPS compensated") else None
+    # k_b = 4: the shipped rate-level gain (config/controller_quadrotor.yaml)
+    estimator = ForceDisturbanceEstimator(k_b=4.0) if label in ("TPS estimator", "TPS compensated") else None
     params = QuadrotorParams(veh.mass, np.diag(veh.inertia),
                              rotor_drag=veh.rotor_drag if feedforward else (0.0, 0.0, 0.0))
     tps = TPSController(BoundedDoubleIntegrator.with_linear_gains(K_P, K_D), k_theta=K_R)

@@ -144,28 +144,32 @@ class ForceDisturbanceEstimator(_ProjectedEstimator):
 
     b enters the quadrotor's TPS (2.3.20) as e_v' = T r - g(t) + b/m, i.e. x' = f_x + Phi b with
     Phi = (0, I/m, 0, 0). The controller flies g_hat(t) = g(t) - b_hat/m (with g_hat' carrying
-    -b_hat'/m), so the TPS sees the mismatch (b - b_hat)/m. With y = dV[(0, e_k, 0, 0)]_k the
-    velocity gradient of the level's V (V_x, or V_xbar at rate level) and the extended
+    -b_hat'/m), so the TPS sees the mismatch (b - b_hat)/m. With y = dV_xbar[(0, e_k, 0, 0)]_k,
+    the velocity gradient of V_xbar (2.2.33), and the extended
 
-        V_tilde = V + |b - b_hat|^2 / (k_b m^2),
+        V_tilde = V_xbar + |b - b_hat|^2 / (k_b m^2),
 
-    V_tilde' = -W + (b - b_hat)^T (y - 2 b_hat' / (k_b m)) / m, so the update law
+    V_tilde' = -W_xbar + (b - b_hat)^T (y - 2 b_hat' / (k_b m)) / m, so the update law
 
         b_hat' = (k_b m / 2) Proj(y, b_hat)
 
-    gives V_tilde' = -W + (b - b_hat)^T (y - Proj(y, b_hat)) / m <= -W. In acceleration units,
-    (b_hat/m)' = (k_b/2) Proj(y, .): k_b does not depend on the vehicle's mass, which is why
-    the same default serves an IRIS and a 30 g vehicle. The claim is exact at rate level
-    with omega = omega_cl (y does not depend on g_hat', so b_hat' enters g_hat' without an
-    algebraic loop). At torque level tau would need g_hat'' and so b_hat'' (which depends on
-    the unknown b); flown without it, b_hat ran to its bound in simulation: the quadrotor
-    controller accepts this estimator at rate level only.
+    gives V_tilde' = -W_xbar + (b - b_hat)^T (y - Proj(y, b_hat)) / m <= -W_xbar. In
+    acceleration units (b_hat/m)' = (k_b/2) Proj(y, .): k_b does not depend on the mass, so
+    one default serves an IRIS and a 30 g vehicle. The claim is exact at rate level with
+    omega = omega_cl (y does not depend on g_hat', so b_hat' enters g_hat' without an
+    algebraic loop). At torque level it is not the Lyapunov design: V_x's omega block would
+    put g_hat' into y (that algebraic loop diverged in simulation) and tau would need
+    b_hat'' (it depends on the unknown b), so the same V_xbar regressor is flown with g_hat''
+    = g''. That works while the estimator is slower than the backstepping's omega loop: at
+    the thesis gains (k_omega = 1 /s) k_b = 1 converges (a 1 N wind: within 5 % in 3.3 s),
+    k_b = 2 does not (a limit cycle of ~0.1 m). Hence the default k_b = 1; at rate level
+    (thrust + body rates, the interface ArduPilot flies) the shipped config uses 4.
 
     ``b_max`` (N) defaults to 30 % of the vehicle's weight and ``eps`` to b_max / 10; both
     are fixed when the controller binds the estimator to its vehicle (``bind``).
     """
 
-    def __init__(self, k_b: float = 4.0, b_max: float | None = None, eps: float | None = None,
+    def __init__(self, k_b: float = 1.0, b_max: float | None = None, eps: float | None = None,
                  b_hat=(0.0, 0.0, 0.0), max_step: float = 0.05):
         super().__init__(k_b, eps, b_max, max_step)
         self.mass: float | None = None

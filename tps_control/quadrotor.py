@@ -147,11 +147,6 @@ class QuadrotorController:
             raise ValueError(f"level must be one of {LEVELS}, got {level!r}")
         if estimator is not None and not isinstance(estimator, ForceDisturbanceEstimator):
             raise ValueError(f"estimator must be None or a ForceDisturbanceEstimator, got {estimator!r}")
-        if estimator is not None and level != "rate":
-            # tau would need g_hat'' (b_hat'', unknown); in simulation b_hat ran to its bound
-            # within 2 s at torque level (docs/thesis.md)
-            raise ValueError("the force-disturbance estimator needs level 'rate' (thrust + body rates "
-                             "or force setpoints): at torque level it is not supported")
         self.params = params
         self.trajectory = trajectory
         self.tps = tps if tps is not None else TPSController()
@@ -184,9 +179,10 @@ class QuadrotorController:
         self.tps.check_gravity(g)
         torque_level = self.level == "torque"
         out = self.tps.control(e, e_v, r, varpi, g, g_dot, g_ddot, check=False, torque=torque_level)
-        if est is not None:   # y_k = dV[(0, e_k, 0, 0)]: the velocity gradient of the level's V
+        if est is not None:   # y_k = dV_xbar[(0, e_k, 0, 0)] (ForceDisturbanceEstimator: why V_xbar)
             zero = (0.0, 0.0, 0.0)
-            est.hold(np.array([self.tps.lyapunov_derivative(out, axis, zero) for axis in _AXES]))
+            est.hold(np.array([self.tps.lyapunov_derivative(out, axis, zero, reduced=True)
+                               for axis in _AXES]))
         psi, psi_dot, psi_ddot = ref.yaw
         e_psi = _heading_error(R, psi)
         w3_ref = psi_dot * r[2] + self.k_yaw * e_psi

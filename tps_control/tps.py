@@ -179,19 +179,19 @@ class TPSController:
         return TPSOutput(c.T, arr(tau), V, W, arr(c.T_vec), arr(c.n_cl), arr(c.omega_cl), arr(tau_omega_cl),
                          arr(e_omega), c.xi, arr(c.di.u), c.di.V, c.di.W, c)
 
-    def lyapunov_derivative(self, out: TPSOutput, d_v, d_omega) -> float:
+    def lyapunov_derivative(self, out: TPSOutput, d_v, d_omega, reduced: bool = False) -> float:
         """Directional derivative of ``out.V`` at ``out``'s state along (0, d_v, 0, d_omega).
 
         Used by disturbance estimators: a disturbance that enters v' and omega' as
         (d_v, d_omega) b changes V_x at the rate dV_x[(0, d_v, 0, d_omega)] b. For an output
-        computed with torque=False, V is V_xbar (2.2.33), which has no omega block: d_omega
-        must then be zero.
+        computed with torque=False, or with ``reduced``, it is the derivative of V_xbar
+        (2.2.33), which has no omega block: d_omega must then be zero.
         """
         c = out._steps
         d_v = tuple(map(float, d_v))
         d_wcl, d_xi = c.d_omega_cl(0.0, (0.0, 0.0, 0.0), d_v, (0.0, 0.0, 0.0))
         dV_bar = dot(c.di.q, d_v) + c.Vt1 * d_xi
-        if c.e_omega is None:
+        if c.e_omega is None or reduced:
             if any(map(float, d_omega)):
                 raise ValueError("V_xbar (torque=False) has no omega block: d_omega must be zero")
             return dV_bar

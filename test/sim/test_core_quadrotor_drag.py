@@ -64,7 +64,7 @@ def test_on_the_reference_the_command_beats_the_drag_exactly():
 
 
 def flight_with_force(b, traj, duration, rate_time_constant, control_rate, physics_step, start=None):
-    est = ForceDisturbanceEstimator()
+    est = ForceDisturbanceEstimator(k_b=4.0)     # the shipped rate-level gain
     ctrl = QuadrotorController(QuadrotorParams(), traj, tps=stiff_tps(), level="rate", estimator=est)
     b_hat, update = [], ctrl.update
 
@@ -111,6 +111,31 @@ def test_a_constant_1_N_wind_is_estimated_and_rejected():
     assert np.linalg.norm(b_hat[-1] - b) < 1e-3
 
 
+def test_at_torque_level_the_default_estimator_rejects_the_wind_too():
+    """Torque level (thrust + body torque), the thesis gains, the default k_b = 1 (slower than
+    the k_omega = 1 /s omega loop, ForceDisturbanceEstimator): the 1 N wind is estimated within
+    5 % after 3.3 s hovering (stated bound 5 s), 4.7 s on the circle, and its offset -> 0."""
+    b = np.array((1.0, 0.0, 0.0))
+    for traj, bound in ((trajectories.Hover((0, 0, 1)), 5.0),
+                        (trajectories.Circle(center=(0, 0, 1), radius=1.0, period=10.0), 7.0)):
+        est = ForceDisturbanceEstimator()
+        ctrl = QuadrotorController(QuadrotorParams(), traj, level="torque", estimator=est)
+        b_hat, update = [], ctrl.update
+
+        def logged(*state):
+            cmd = update(*state)
+            b_hat.append(cmd.b_hat)
+            return cmd
+        ctrl.update = logged
+        plant = QuadrotorPlant(QuadrotorPlantParams(F_ext=b), QuadrotorState(p=traj.sample(0.0).pos.copy()))
+        log = fly_quadrotor(ctrl, plant, 40.0)
+        rel = np.linalg.norm(np.array(b_hat) - b, axis=1)
+        t5 = log.t[np.nonzero(rel > 0.05)[0][-1] + 1]
+        print(f"torque level, {type(traj).__name__}: b_hat within 5 % from {t5:.1f} s, final error "
+              f"{np.linalg.norm(log.position_error[-1]) * 1e3:.2f} mm")
+        assert t5 < bound and np.linalg.norm(log.position_error[-1]) < 1e-3
+
+
 def test_without_the_estimator_the_wind_leaves_an_offset():
     ctrl = QuadrotorController(QuadrotorParams(), trajectories.Hover((0, 0, 1)), tps=stiff_tps(), level="rate")
     plant = QuadrotorPlant(QuadrotorPlantParams(inner_loop="rate", F_ext=np.array((1.0, 0, 0))),
@@ -139,8 +164,6 @@ def test_estimator_defaults_bounds_freeze_reset_and_levels():
     est.resume()
     est.reset()
     assert np.array_equal(est.b_hat, np.zeros(3))
-    with pytest.raises(ValueError, match="level 'rate'"):
-        QuadrotorController(QuadrotorParams(), REFERENCES[0], level="torque", estimator=ForceDisturbanceEstimator())
     with pytest.raises(ValueError, match="k_b"):
         ForceDisturbanceEstimator(k_b=0.0)
     with pytest.raises(ValueError, match="rotor_drag"):
@@ -158,7 +181,7 @@ def test_the_thesis_circle_on_an_iris_with_drag():
     from tps_sim_bridge.plant.aero import IRIS_ROTOR_DRAG
     circle = trajectories.Circle(center=(0, 0, 1), radius=1.0, period=10.0)
     rms = {}
-    for label, drag, est in (("compensated", IRIS_ROTOR_DRAG, ForceDisturbanceEstimator()),
+    for label, drag, est in (("compensated", IRIS_ROTOR_DRAG, ForceDisturbanceEstimator(k_b=4.0)),
                              ("uncompensated", (0.0, 0.0, 0.0), None)):
         ctrl = QuadrotorController(QuadrotorParams(rotor_drag=drag), circle, level="rate", estimator=est)
         plant = QuadrotorPlant(QuadrotorPlantParams(inner_loop="rate", rate_time_constant=0.05,

@@ -19,10 +19,10 @@ QUADROTOR_PARAMS = (
               "axes (1/s): the drag acceleration is -R diag(d) R^T v; [0, 0, 0] = the law of "
               "(2.3.20) without drag; IRIS about [0.14, 0.14, 0.05]", REQUIRED, length=3),
     ParamSpec("use_force_estimator", BOOL, "estimate a constant world force b (wind, mass or "
-              "thrust-model error) and fly against it (ForceDisturbanceEstimator; output levels "
-              "force and thrust_rates only)", False),
+              "thrust-model error) and fly against it (ForceDisturbanceEstimator)", False),
     ParamSpec("force_estimator_k_b", DOUBLE, "estimator gain k_b, acceleration units (the same "
-              "for any mass)", 4.0, lo=0.0, hi=1e4, lo_open=True),
+              "for any mass); at output_level torque keep it slower than k_omega's loop "
+              "(1 works at the thesis gains, 2 does not)", 1.0, lo=0.0, hi=1e4, lo_open=True),
     ParamSpec("force_estimator_b_max", DOUBLE, "bound on |b| (N); 0 = 30 % of the vehicle's "
               "weight", 0.0, lo=0.0, hi=1e4),
 )
@@ -57,9 +57,6 @@ class QuadrotorAdapter(EstimatingAdapter):
         level = "torque" if config.output_level == "torque" else "rate"
         est = None
         if v["use_force_estimator"]:
-            if level == "torque":
-                raise ConfigError("use_force_estimator", "needs output_level force or thrust_rates "
-                                  "(not supported at torque level)")
             est = ForceDisturbanceEstimator(k_b=v["force_estimator_k_b"],
                                             b_max=v["force_estimator_b_max"] or None)
         self.core = QuadrotorController(params, config.trajectory(), tps=config.tps(), level=level,
