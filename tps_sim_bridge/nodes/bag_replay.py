@@ -171,7 +171,12 @@ def replay_main(args, argv) -> int:
         span = 0.0 if wall0 is None else time.monotonic() - wall0
         print(f"bag_replay summary: published={sent} clock={clocks} wall_s={span:.3f}"
               f"{' INTERRUPTED' if stop.count else ''}", flush=True)
-        time.sleep(0.2)  # let reliable writers hand over the last samples before teardown
+        # reliable writers keep the last samples until their readers acknowledge them: a
+        # full-speed replay that exits at once lost 7 of 8 /clock messages on a busy machine
+        from rclpy.duration import Duration
+        unacked = [p.topic_name for p in every if not p.wait_for_all_acked(Duration(seconds=2.0))]
+        if unacked:
+            print(f"bag_replay: not acknowledged within 2 s by every reader: {unacked}", flush=True)
         return EXIT_INTERRUPTED if stop.count else EXIT_OK
     finally:
         node.destroy_node()
