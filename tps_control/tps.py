@@ -189,14 +189,14 @@ class TPSController:
         """
         c = out._steps
         d_v = tuple(map(float, d_v))
-        d_wcl, d_xi = c.d_omega_cl(0.0, (0.0, 0.0, 0.0), d_v, (0.0, 0.0, 0.0))
-        dV_bar = dot(c.di.q, d_v) + c.Vt1 * d_xi
         if c.e_omega is None or reduced:
             if any(map(float, d_omega)):
                 raise ValueError("V_xbar (torque=False) has no omega block: d_omega must be zero")
-            return dV_bar
+            return dot(c.di.q, d_v) + c.Vt1 * c.d_xi_dv(d_v)
+        d_wcl, d_xi = c.d_omega_cl(0.0, (0.0, 0.0, 0.0), d_v, (0.0, 0.0, 0.0))
         d_omega = tuple(map(float, d_omega))
-        return dV_bar + self.v_omega * dot(c.e_omega, cross(c.n, sub(d_omega, d_wcl)))
+        return (dot(c.di.q, d_v) + c.Vt1 * d_xi
+                + self.v_omega * dot(c.e_omega, cross(c.n, sub(d_omega, d_wcl))))
 
     def _checked(self, p, v, n, omega, g, g_dot, g_ddot):
         names = ("p", "v", "n", "omega", "g", "g_dot", "g_ddot")
@@ -256,6 +256,13 @@ class _Steps12:
         self.V = di.V + self.Vt  # (2.2.33)
         self.W = di.W + k_th * self.Vt1 * dot(ncl_x_n, ncl_x_n)  # (2.2.37)
         self.e_omega = None
+
+    def d_xi_dv(self, dv) -> float:
+        """D xi in the direction (0, 0, dv, 0): the one piece of d_omega_cl a V_xbar gradient
+        needs (T_vec moves by u_v dv, n_cl with it), without the rest of that derivative."""
+        dT_vec = mul(self.di.u_v, dv)
+        dN = dot(self.n_cl, dT_vec)
+        return -dot(self.n, lin(1.0 / self.N, dT_vec, -dN / self.N, self.n_cl))
 
     def d_omega_cl(self, dt, dp, dv, dn):
         """(D omega_cl, D xi) in the direction (dt, dp, dv, dn)."""

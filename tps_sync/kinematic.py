@@ -23,23 +23,23 @@ import math
 
 import numpy as np
 
-ROTATION_TOL = 1e-6
+from tps_control.errors import finite_vector
+from tps_control.geometry import is_rotation
+
 UNIT_TOL = 1e-6
 
 
 def rotation(name: str, R) -> np.ndarray:
+    """R as a float array, or ValueError naming it (tps_control.geometry.is_rotation's test)."""
     A = np.asarray(R, dtype=float)
-    if A.shape != (3, 3) or not np.all(np.isfinite(A)):
-        raise ValueError(f"{name} must be a finite 3x3 matrix, got {np.asarray(R).tolist()}")
-    if np.max(np.abs(A.T @ A - np.eye(3))) > ROTATION_TOL or np.linalg.det(A) < 0.0:
-        raise ValueError(f"{name} is not a rotation matrix (orthonormal, det +1)")
+    if not is_rotation(A):
+        raise ValueError(f"{name} is not a rotation matrix (finite, orthonormal, det +1): {A.tolist()}")
     return A
 
 
 def unit(name: str, n) -> np.ndarray:
-    a = np.asarray(n, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite 3-vector, got {np.asarray(n).tolist()}")
+    """n as a finite unit 3-vector, or a ValueError naming it."""
+    a = finite_vector(name, n)
     if abs(float(a @ a) - 1.0) > 2 * UNIT_TOL:
         raise ValueError(f"{name} is not a unit vector: |{name}| = {math.sqrt(a @ a):.9g}")
     return a

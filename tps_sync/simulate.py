@@ -40,22 +40,29 @@ class GroupLog:
         return np.einsum("knab,nb->kna", self.R, np.asarray(n_bars, float))
 
 
-def _rkmk4(Rs, f: Callable, dt: float):
-    """One RKMK4 step of R_i' = R_i S(w_i(R)) for all agents; f(Rs) -> (N, 3) body rates."""
-    def at(phis):
-        return [R @ exp_so3(p) for R, p in zip(Rs, phis)]
-    N = len(Rs)
-    zero = [np.zeros(3)] * N
-    w1 = f(Rs)
-    k1 = [dt * dexp_inv_so3(z, w) for z, w in zip(zero, w1)]
-    w2 = f(at([0.5 * k for k in k1]))
-    k2 = [dt * dexp_inv_so3(0.5 * a, w) for a, w in zip(k1, w2)]
-    w3 = f(at([0.5 * k for k in k2]))
-    k3 = [dt * dexp_inv_so3(0.5 * a, w) for a, w in zip(k2, w3)]
-    w4 = f(at(k3))
-    k4 = [dt * dexp_inv_so3(a, w) for a, w in zip(k3, w4)]
-    phi = [(a + 2 * b + 2 * c + d) / 6.0 for a, b, c, d in zip(k1, k2, k3, k4)]
-    return at(phi), w1
+def _rkmk4(Rs, xs, f: Callable, dt: float):
+    """One RKMK4 step for all agents of R_i' = R_i S(w_i), x_i' = a_i (x_i in R^k, k may be 0),
+    with (w, a) = f(Rs, xs) (lists of body rates and of x-derivatives). Returns the new
+    (Rs, xs) and the first stage's body rates."""
+    def stage(phis, dxs, c):
+        return ([R @ exp_so3(c * p) for R, p in zip(Rs, phis)],
+                [x + c * d for x, d in zip(xs, dxs)])
+    w1, a1 = f(Rs, xs)
+    p1 = [dt * dexp_inv_so3(np.zeros(3), w) for w in w1]
+    v1 = [dt * a for a in a1]
+    w2, a2 = f(*stage(p1, v1, 0.5))
+    p2 = [dt * dexp_inv_so3(0.5 * p, w) for p, w in zip(p1, w2)]
+    v2 = [dt * a for a in a2]
+    w3, a3 = f(*stage(p2, v2, 0.5))
+    p3 = [dt * dexp_inv_so3(0.5 * p, w) for p, w in zip(p2, w3)]
+    v3 = [dt * a for a in a3]
+    w4, a4 = f(*stage(p3, v3, 1.0))
+    p4 = [dt * dexp_inv_so3(p, w) for p, w in zip(p3, w4)]
+    v4 = [dt * a for a in a4]
+    phi = [(a + 2 * b + 2 * c + d) / 6.0 for a, b, c, d in zip(p1, p2, p3, p4)]
+    dx = [(a + 2 * b + 2 * c + d) / 6.0 for a, b, c, d in zip(v1, v2, v3, v4)]
+    R_next, x_next = stage(phi, dx, 1.0)
+    return R_next, x_next, w1
 
 
 def fly_kinematic(R0, rates: Callable, neighbors: Callable, duration: float, dt: float = 1e-3,
@@ -64,18 +71,19 @@ def fly_kinematic(R0, rates: Callable, neighbors: Callable, duration: float, dt:
     ``neighbors(i, t) -> tuple`` (a SwitchingSchedule's ``neighbors`` or a static graph's)."""
     Rs = [np.asarray(R, float) for R in R0]
     N = len(Rs)
+    none = [np.zeros(0)] * N      # no state besides the attitudes
     ts, Rlog, wlog = [], [], []
     steps = int(round(duration / dt))
     for k in range(steps + 1):
         t = k * dt
         nb = [neighbors(i, t) for i in range(N)]
 
-        def f(Rstage):
-            return [np.asarray(rates(i, Rstage, nb[i]), float) for i in range(N)]
+        def f(Rstage, _xs):
+            return [np.asarray(rates(i, Rstage, nb[i]), float) for i in range(N)], none
         if k == steps:
-            w = f(Rs)
+            w = f(Rs, none)[0]
         else:
-            R_next, w = _rkmk4(Rs, f, dt)
+            R_next, _, w = _rkmk4(Rs, none, f, dt)
         if k % log_every == 0 or k == steps:
             ts.append(t), Rlog.append(np.array(Rs)), wlog.append(np.array(w))
         if k < steps:
@@ -87,7 +95,7 @@ def fly_torque(R0, omega0, inertias, torque: Callable, neighbors: Callable, dura
                dt: float = 2e-3, disturbance=None, log_every: int = 10) -> GroupLog:
     """Rigid bodies (3.4.11): ``torque(i, Rs, omegas, nbrs) -> T_i`` (body frame),
     ``disturbance``: None or (N, 3) constant body torques added to each agent's. RKMK4 on
-    SO(3) x R^3 for every agent together."""
+    SO(3) x R^3 for every agent together (omega is the R^3 part)."""
     Rs = [np.asarray(R, float) for R in R0]
     ws = [np.asarray(w, float) for w in omega0]
     Js = [np.asarray(J, float) for J in inertias]
@@ -98,11 +106,12 @@ def fly_torque(R0, omega0, inertias, torque: Callable, neighbors: Callable, dura
     steps = int(round(duration / dt))
 
     def field(Rst, wst, nb):
+        """(body rates, omega'): the attitudes turn at the state's own omega."""
         dw = []
         for i in range(N):
             T = np.asarray(torque(i, Rst, wst, nb[i]), float) + dist[i]
             dw.append(Jinv[i] @ (T - np.cross(wst[i], Js[i] @ wst[i])))
-        return dw
+        return wst, dw
 
     for k in range(steps + 1):
         t = k * dt
@@ -111,27 +120,5 @@ def fly_torque(R0, omega0, inertias, torque: Callable, neighbors: Callable, dura
         if k == steps:
             break
         nb = [neighbors(i, t) for i in range(N)]
-        zero = [np.zeros(3)] * N
-
-        def stage(phis, wst):
-            return [R @ exp_so3(p) for R, p in zip(Rs, phis)], wst
-        # RKMK4: the SO(3) part in exponential coordinates phi_i, omega in R^3
-        a1 = field(Rs, ws, nb)
-        p1 = [dt * dexp_inv_so3(z, w) for z, w in zip(zero, ws)]
-        v1 = [dt * a for a in a1]
-        R2, w2 = stage([0.5 * p for p in p1], [w + 0.5 * v for w, v in zip(ws, v1)])
-        a2 = field(R2, w2, nb)
-        p2 = [dt * dexp_inv_so3(0.5 * p, w) for p, w in zip(p1, w2)]
-        v2 = [dt * a for a in a2]
-        R3, w3 = stage([0.5 * p for p in p2], [w + 0.5 * v for w, v in zip(ws, v2)])
-        a3 = field(R3, w3, nb)
-        p3 = [dt * dexp_inv_so3(0.5 * p, w) for p, w in zip(p2, w3)]
-        v3 = [dt * a for a in a3]
-        R4, w4 = stage(p3, [w + v for w, v in zip(ws, v3)])
-        a4 = field(R4, w4, nb)
-        p4 = [dt * dexp_inv_so3(p, w) for p, w in zip(p3, w4)]
-        v4 = [dt * a for a in a4]
-        phi = [(a + 2 * b + 2 * c + d) / 6.0 for a, b, c, d in zip(p1, p2, p3, p4)]
-        Rs = [R @ exp_so3(p) for R, p in zip(Rs, phi)]
-        ws = [w + (a + 2 * b + 2 * c + d) / 6.0 for w, a, b, c, d in zip(ws, v1, v2, v3, v4)]
+        Rs, ws, _ = _rkmk4(Rs, ws, lambda Rst, wst: field(Rst, wst, nb), dt)
     return GroupLog(np.array(ts), np.array(Rlog), np.array(wlog))

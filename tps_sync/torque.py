@@ -23,6 +23,7 @@ from typing import Callable
 
 import numpy as np
 
+from tps_control.errors import finite_vector
 from tps_sync.kinematic import unit
 
 
@@ -94,9 +95,7 @@ def s2_torque(n_bar_i, h_ij, omega_i, distances, k: float, sigma_x: float,
     n_bar_i, the neighbours' directions h_ij = R_i^T R_j n_bar_j in agent i's frame, its body
     rate omega_i and one distance function per neighbour (a ``Distance`` or s -> f(s))."""
     nb = unit("n_bar_i", n_bar_i)
-    w = np.asarray(omega_i, dtype=float)
-    if w.shape != (3,) or not np.all(np.isfinite(w)):
-        raise ValueError(f"omega_i must be a finite 3-vector, got {np.asarray(omega_i).tolist()}")
+    w = finite_vector("omega_i", omega_i)
     if len(h_ij) != len(distances):
         raise ValueError(f"{len(h_ij)} neighbour measurements but {len(distances)} distances")
     k, sigma_x = float(k), float(sigma_x)

@@ -63,9 +63,8 @@ def test_on_the_reference_the_command_beats_the_drag_exactly():
             assert np.allclose(miss, -drag, atol=1e-9)
 
 
-def flight_with_force(b, traj, duration, rate_time_constant, control_rate, physics_step, start=None):
-    est = ForceDisturbanceEstimator(k_b=4.0)     # the shipped rate-level gain
-    ctrl = QuadrotorController(QuadrotorParams(), traj, tps=stiff_tps(), level="rate", estimator=est)
+def recording_b_hat(ctrl) -> list:
+    """Wrap ctrl.update so that every command's b_hat is appended to the returned list."""
     b_hat, update = [], ctrl.update
 
     def logged(*state):
@@ -73,6 +72,19 @@ def flight_with_force(b, traj, duration, rate_time_constant, control_rate, physi
         b_hat.append(cmd.b_hat)
         return cmd
     ctrl.update = logged
+    return b_hat
+
+
+def first_time_within(t, b_hat, b, fraction=0.05) -> float:
+    """The time from which |b_hat - b| stays within fraction |b|."""
+    rel = np.linalg.norm(np.asarray(b_hat) - b, axis=1) / np.linalg.norm(b)
+    return float(t[np.nonzero(rel > fraction)[0][-1] + 1])
+
+
+def flight_with_force(b, traj, duration, rate_time_constant, control_rate, physics_step, start=None):
+    est = ForceDisturbanceEstimator(k_b=4.0)     # the shipped rate-level gain
+    ctrl = QuadrotorController(QuadrotorParams(), traj, tps=stiff_tps(), level="rate", estimator=est)
+    b_hat = recording_b_hat(ctrl)
     plant = QuadrotorPlant(QuadrotorPlantParams(inner_loop="rate", rate_time_constant=rate_time_constant,
                                                 F_ext=np.asarray(b, float)),
                            QuadrotorState(p=traj.sample(0.0).pos + (start if start is not None else 0.0)))
@@ -102,8 +114,7 @@ def test_a_constant_1_N_wind_is_estimated_and_rejected():
     1.5 s), the position error -> 0 (below 0.1 mm after 30 s)."""
     b = np.array((1.0, 0.0, 0.0))
     log, b_hat, _ = flight_with_force(b, trajectories.Hover((0, 0, 1)), 30.0, 0.05, 200.0, 1e-3)
-    rel = np.linalg.norm(b_hat - b, axis=1) / np.linalg.norm(b)
-    t5 = log.t[np.nonzero(rel > 0.05)[0][-1] + 1]
+    t5 = first_time_within(log.t, b_hat, b)
     print(f"1 N wind: |b_hat - b| < 5 % from t = {t5:.2f} s; final error "
           f"{np.linalg.norm(log.position_error[-1]) * 1e3:.4f} mm")
     assert t5 < 1.5
@@ -118,19 +129,11 @@ def test_at_torque_level_the_default_estimator_rejects_the_wind_too():
     b = np.array((1.0, 0.0, 0.0))
     for traj, bound in ((trajectories.Hover((0, 0, 1)), 5.0),
                         (trajectories.Circle(center=(0, 0, 1), radius=1.0, period=10.0), 7.0)):
-        est = ForceDisturbanceEstimator()
-        ctrl = QuadrotorController(QuadrotorParams(), traj, level="torque", estimator=est)
-        b_hat, update = [], ctrl.update
-
-        def logged(*state):
-            cmd = update(*state)
-            b_hat.append(cmd.b_hat)
-            return cmd
-        ctrl.update = logged
+        ctrl = QuadrotorController(QuadrotorParams(), traj, level="torque", estimator=ForceDisturbanceEstimator())
+        b_hat = recording_b_hat(ctrl)
         plant = QuadrotorPlant(QuadrotorPlantParams(F_ext=b), QuadrotorState(p=traj.sample(0.0).pos.copy()))
         log = fly_quadrotor(ctrl, plant, 40.0)
-        rel = np.linalg.norm(np.array(b_hat) - b, axis=1)
-        t5 = log.t[np.nonzero(rel > 0.05)[0][-1] + 1]
+        t5 = first_time_within(log.t, b_hat, b)
         print(f"torque level, {type(traj).__name__}: b_hat within 5 % from {t5:.1f} s, final error "
               f"{np.linalg.norm(log.position_error[-1]) * 1e3:.2f} mm")
         assert t5 < bound and np.linalg.norm(log.position_error[-1]) < 1e-3

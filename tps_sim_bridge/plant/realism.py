@@ -252,8 +252,9 @@ class VehicleRealism:
             T, tau = s * T, s * tau
             self.battery.update(dt, T)
         T = T + prm.thrust_disturbance
-        self._apply_wind(dt)
-        self._apply_rotor_drag(dt, T)
+        w = None if prm.wind is None else prm.wind.velocity(self.backend.t)   # once per step
+        self._apply_wind(dt, w)
+        self._apply_rotor_drag(dt, T, w)
         self._apply_pushes(dt)
         self.thrust, self.torque = T, tau
         self.backend.step(dt, T, tau)
@@ -293,24 +294,23 @@ class VehicleRealism:
         self.torque_state = tau + (self.torque_state - tau) * a
         return T_mean, tau_mean
 
-    def _apply_wind(self, dt: float) -> None:
+    def _apply_wind(self, dt: float, w) -> None:
         wind = self.params.wind
         if wind is None or not wind.drag:
             return
         b = self.backend
-        w = wind.velocity(b.t)
         velocities = b.body_velocities() if hasattr(b, "body_velocities") else {b.vehicle_name: b.vehicle().v}
         for body, c in wind.drag.items():
             if body == getattr(b, "vehicle_name", None) and b.on_ground:
                 continue
             b.apply_impulse(body, c * (w - velocities[body]) * dt)
 
-    def _apply_rotor_drag(self, dt: float, thrust: float) -> None:
+    def _apply_rotor_drag(self, dt: float, thrust: float, w) -> None:
         drag, b = self.params.rotor_drag, self.backend
         if drag is None or b.on_ground:
             return
         s = b.vehicle()
-        v_air = s.v if self.params.wind is None else s.v - self.params.wind.velocity(b.t)
+        v_air = s.v if w is None else s.v - w
         a = rotor_drag_accel(s.R.tolist(), v_air.tolist(), thrust / (drag.mass * drag.gravity), drag.d)
         b.apply_impulse(b.vehicle_name, np.array(a) * (drag.mass * dt))
 
