@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from tps_control.geometry import quat_to_rot
 from tps_sim_bridge.mavlink import frames_ned
@@ -31,6 +31,7 @@ def ardupilot_chain(u, expo, v):
 
 @given(f=st.floats(0.5, 25.0), expo=st.floats(-0.9, 0.9), volts=st.floats(13.0, 16.8))
 @settings(max_examples=200, deadline=None)
+@example(f=25.0, expo=-0.08734942263682, volts=13.0)   # curve(1.0) rounded to 1 - 1 ulp
 def test_battery_compensated_thrust_reaches_the_requested_newtons(f, expo, volts):
     m = ThrustModel(max_thrust_n=30.0, expo=expo, battery_compensation=True,
                     batt_volt_max=16.8, batt_volt_min=13.2)

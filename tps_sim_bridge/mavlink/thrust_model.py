@@ -105,8 +105,9 @@ class ThrustModel:
         f = thrust_n / self.max_thrust_n
         v = self.voltage_fraction(voltage)
         if v < 1.0:
-            u = curve(min(curve_inverse(min(f, 1.0), self.expo) / v, 1.0), self.expo)
             saturated = curve_inverse(f, self.expo) / v > 1.0
+            # saturated: exactly full throttle (curve(1) rounds to 1 - 1 ulp for some expo)
+            u = 1.0 if saturated else curve(curve_inverse(min(f, 1.0), self.expo) / v, self.expo)
         else:
             u, saturated = f, f > 1.0
         return min(max(u, 0.0), 1.0), saturated
