@@ -4,7 +4,9 @@ A backend advances the vehicle under collective thrust (N, along body z) and bod
 (N m, FLU) -- what an autopilot's mixer asks of the motors -- and reports the vehicle's
 rigid-body state and the pose of every tracked body (for simulated mocap). Adding a
 system is one new class with this interface plus its parameters; ``make_backend`` maps
-a name to it.
+a name to it. The two_quad_load backends hold two vehicles: they have the multi-vehicle
+interface of tps_sim_bridge.plant.world (``step_vehicles``, ``vehicle_state(i)``), which
+stepping several vehicles together (``world.World``) uses for every kind.
 
 ``QuadrotorModel`` is the thesis quadrotor (2.3.6) (``QuadrotorPlant``, RKMK4) with a
 flat ground at z = ground_z: the vehicle rests on it (level, at rest) while the thrust
@@ -123,6 +125,10 @@ BACKENDS = {
     ("model", "slung_load"): _lazy(".quadrotor_load", "QuadrotorLoadModel"),
     ("mujoco", "quadrotor"): _lazy(".mujoco_backend", "MujocoQuadrotor"),
     ("mujoco", "slung_load"): _lazy(".mujoco_backend", "MujocoSlungLoad"),
+    ("model", "attitude_stand"): _lazy(".attitude_stand", "AttitudeStandModel"),
+    ("mujoco", "attitude_stand"): _lazy(".mujoco_backend", "MujocoAttitudeStand"),
+    ("model", "two_quad_load"): _lazy(".two_quad_load", "TwoQuadLoadModel"),
+    ("mujoco", "two_quad_load"): _lazy(".mujoco_backend", "MujocoTwoQuadLoad"),
 }
 
 

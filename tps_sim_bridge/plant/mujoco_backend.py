@@ -1,9 +1,13 @@
-"""MuJoCo backends ("mujoco", "quadrotor") and ("mujoco", "slung_load"): an independent
-physics peer of the model backends, with real contacts (take-off and landing) and a cable
-that goes slack (a length-limited spatial tendon, ``mujoco_models``).
+"""MuJoCo backends: an independent physics peer of the model backends, with real contacts
+(take-off and landing) and cables that go slack (length-limited spatial tendons,
+``mujoco_models``).
 
-Same PhysicsBackend interface and constructor keywords as ``QuadrotorModel`` /
-``QuadrotorLoadModel``. MuJoCo advances with its RK4 integrator (the model backends are
+One class, :class:`MujocoWorld`, holds any number of vehicles (free bodies, or on a ball
+joint: attitude stands) and loads on cables, stepped together in one MjModel -- vehicles
+of one world can touch each other. The kinds are configurations of it: ``MujocoQuadrotor``,
+``MujocoSlungLoad``, ``MujocoAttitudeStand`` (the PhysicsBackend interface, the constructor
+keywords of ``QuadrotorModel`` / ``QuadrotorLoadModel`` / ``AttitudeStandModel``) and
+``MujocoTwoQuadLoad`` (the multi-vehicle interface of ``TwoQuadLoadModel``). MuJoCo advances with its RK4 integrator (the model backends are
 RKMK4 too) in steps of at most ``timestep`` (default 1 ms): ``step(dt, ...)`` takes
 ceil(dt / timestep) equal substeps (so 1 kHz is 1 ms steps, and the 1200 Hz of ArduPilot's
 SITL lock-step is 1/1200 s steps).
@@ -11,13 +15,15 @@ SITL lock-step is 1/1200 s steps).
 State mapping: qpos of a free joint is (position world, quaternion w x y z body-to-world),
 qvel is (linear velocity world, angular velocity in the body frame) -- so
 RigidBodyState(p, v, R, omega) reads straight off it; omega is body FLU like the models'.
+A ball joint's qpos is the quaternion relative to the body's initial frame (the body is
+created with identity orientation, so it is body-to-world) and qvel the body angular velocity.
 
 Inertia: MuJoCo accepts only physical inertias (each principal moment at most the sum of
 the other two). The RotorS "iris" figures the project uses (IRIS_INERTIA) violate that
 (Jxx + Jyy < Jzz), so a diagonal J with Jzz > Jxx + Jyy is split: the body gets
 Jzz' = Jxx + Jyy and the rest, dJ = Jzz - Jzz', goes on the free joint's body-z dof as
 armature (mass-matrix only); the gyroscopic term armature leaves out, -omega x (dJ e3
-e3^T omega), is added to the passive forces in MuJoCo's passive-force callback, so it is
+e3^T omega), is added per vehicle to the passive forces in MuJoCo's passive-force callback, so it is
 evaluated at every RK4 stage. A non-diagonal non-physical J is refused. The callback is
 process-wide (mjcb_passive): it is installed only during ``step`` and refuses to replace a
 callback someone else installed. Not thread-safe: step MuJoCo backends from one thread.
@@ -34,9 +40,10 @@ from tps_control.errors import finite_scalar, finite_vector, positive
 from tps_control.geometry import is_rotation, rot_to_quat
 
 from tps_sim_bridge.plant.backends import RigidBodyState
-from tps_sim_bridge.plant.mujoco_models import LOAD_RADIUS, model_xml
+from tps_sim_bridge.plant.mujoco_models import LOAD_RADIUS, cable_name, world_xml
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
 from tps_sim_bridge.plant.quadrotor_load import default_load_position
+from tps_sim_bridge.plant.two_quad_load import hanging_load_position
 
 _E3 = np.array((0.0, 0.0, 1.0))
 LOAD = "load"
@@ -53,22 +60,20 @@ def split_inertia(J: np.ndarray) -> tuple[np.ndarray, float]:
     return np.diag((d[0], d[1], d[0] + d[1])), float(d[2] - d[0] - d[1])
 
 
-_GYRO_TERMS: dict[int, tuple[int, float]] = {}  # MjData address -> (free-joint dof address, armature)
+_GYRO_TERMS: dict[int, list[tuple[int, float]]] = {}  # MjData address -> [(angular dof address, armature)]
 
 
 def _passive_callback(model, data) -> None:
-    term = _GYRO_TERMS.get(data._address)
-    if term is not None:
-        b, a = term
-        w = data.qvel[b + 3:b + 6]
+    for b, a in _GYRO_TERMS.get(data._address, ()):
+        w = data.qvel[b:b + 3]
         c = a * w[2]
-        data.qfrc_passive[b + 3] -= w[1] * c
-        data.qfrc_passive[b + 4] += w[0] * c
+        data.qfrc_passive[b] -= w[1] * c
+        data.qfrc_passive[b + 1] += w[0] * c
 
 
-def _register_gyro_term(data, dof_adr: int, armature: float) -> None:
+def _register_gyro_terms(data, terms: list[tuple[int, float]]) -> None:
     key = data._address
-    _GYRO_TERMS[key] = (int(dof_adr), float(armature))
+    _GYRO_TERMS[key] = [(int(b), float(a)) for b, a in terms]
     weakref.finalize(data, _GYRO_TERMS.pop, key, None)
 
 
@@ -92,55 +97,89 @@ def _wxyz(R: np.ndarray) -> np.ndarray:
     return np.array((w, x, y, z))
 
 
-class MujocoQuadrotor:
-    """A free-body quadrotor on a ground plane, in MuJoCo."""
+class MujocoWorld:
+    """Vehicles and loads in one MjModel.
 
-    _has_load = False
+    vehicles: [(name, QuadrotorPlantParams, QuadrotorState, joint "free" | "ball")];
+    loads: [(name, mass kg, position, velocity, [(vehicle name, cable length m), ...])].
+    """
 
-    def __init__(self, params: QuadrotorPlantParams | None = None, state: QuadrotorState | None = None,
-                 vehicle_name: str = "uav1", ground_z: float = 0.0, timestep: float = 1e-3,
-                 integrator: str = "RK4", gear_height: float = 0.1, **load_kw):
-        self.params = params if params is not None else QuadrotorPlantParams()
-        if self.params.inner_loop != "torque":
-            raise ValueError(f"{type(self).__name__} takes thrust and torque: inner_loop must be 'torque'")
+    def __init__(self, vehicles, loads=(), ground_z: float = 0.0, timestep: float = 1e-3,
+                 integrator: str = "RK4", gear_height: float = 0.1):
         self.ground_z = finite_scalar("ground_z", ground_z)
         self.timestep = positive("timestep", timestep)
         if integrator not in ("RK4", "implicitfast", "implicit", "Euler"):
             raise ValueError(f"integrator must be RK4, implicitfast, implicit or Euler, got {integrator!r}")
-        s = state.copy() if state is not None else QuadrotorState(p=np.array((0.0, 0.0, self.ground_z)))
-        if not is_rotation(s.R):
-            raise ValueError("initial R is not a rotation matrix")
-        self.vehicle_name = vehicle_name
-        self._plane_z = self.ground_z - positive("gear_height", gear_height)
-        load = self._load_spec(s, **load_kw)
-        prm = self.params
-        J_body, self._armature = split_inertia(prm.inertia)
-        self.xml = model_xml(name=vehicle_name, mass=prm.mass, inertia=J_body, gravity=prm.gravity,
-                             pos=s.p, quat_wxyz=_wxyz(s.R), ground_z=self.ground_z,
-                             gear_height=positive("gear_height", gear_height), timestep=self.timestep,
-                             integrator=integrator, load=load)
+        self.plane_z = self.ground_z - positive("gear_height", gear_height)
+        self.vehicle_names = tuple(v[0] for v in vehicles)
+        self.params = tuple(v[1] for v in vehicles)
+        self.joints = tuple(v[3] for v in vehicles)
+        self.load_names = tuple(ld[0] for ld in loads)
+        names = self.vehicle_names + self.load_names
+        if len(set(names)) != len(names):
+            raise ValueError(f"body names must be unique, got {list(names)}")
+        gravity = {prm.gravity for prm in self.params}
+        if len(gravity) != 1:
+            raise ValueError("all vehicles of one world must have the same gravity")
+        specs, armatures = [], []
+        for name, prm, s, joint in vehicles:
+            if prm.inner_loop != "torque":
+                raise ValueError(f"{name}: the MuJoCo world takes thrust and torque: inner_loop must be 'torque'")
+            if joint not in ("free", "ball"):
+                raise ValueError(f"{name}: joint must be 'free' or 'ball', got {joint!r}")
+            if not is_rotation(s.R):
+                raise ValueError(f"{name}: initial R is not a rotation matrix")
+            J_body, arm = split_inertia(prm.inertia)
+            armatures.append(arm)
+            specs.append(dict(name=name, mass=prm.mass, inertia=J_body, pos=finite_vector("state.p", s.p),
+                              quat_wxyz=_wxyz(s.R) if joint == "free" else np.array((1.0, 0.0, 0.0, 0.0)),
+                              joint=joint))
+        load_specs = [dict(name=n, mass=positive("load_mass", m), pos=finite_vector("load_position", p),
+                           cables=[(veh, positive("cable_length", L)) for veh, L in cables])
+                      for n, m, p, _, cables in loads]
+        self.xml = world_xml(vehicles=specs, loads=load_specs, gravity=gravity.pop(), ground_z=self.ground_z,
+                             gear_height=gear_height, timestep=self.timestep, integrator=integrator)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
-        self._bid = self.model.body(vehicle_name).id
-        self._qadr = self.model.jnt_qposadr[self.model.joint(f"{vehicle_name}_free").id]
-        self._vadr = self.model.jnt_dofadr[self.model.joint(f"{vehicle_name}_free").id]
-        self.data.qvel[self._vadr:self._vadr + 3] = finite_vector("state.v", s.v)
-        self.data.qvel[self._vadr + 3:self._vadr + 6] = finite_vector("state.omega", s.omega)
-        if self._armature:
-            self.model.dof_armature[self._vadr + 5] += self._armature
-            _register_gyro_term(self.data, self._vadr, self._armature)
-        self._init_load(load)
+        self._q, self._v, terms = [], [], []
+        for (name, prm, s, joint), arm in zip(vehicles, armatures):
+            jid = self.model.joint(f"{name}_{joint}").id
+            qa, va = self.model.jnt_qposadr[jid], self.model.jnt_dofadr[jid]
+            self._q.append(qa)
+            self._v.append(va)
+            w = va + 3 if joint == "free" else va            # the angular dofs
+            if joint == "free":
+                self.data.qvel[va:va + 3] = finite_vector("state.v", s.v)
+            else:
+                if np.any(np.asarray(s.v) != 0.0):
+                    raise ValueError(f"{name}: a vehicle on a stand does not translate: initial velocity must be zero")
+                self.data.qpos[qa:qa + 4] = _wxyz(s.R)
+            self.data.qvel[w:w + 3] = finite_vector("state.omega", s.omega)
+            if arm:
+                self.model.dof_armature[w + 2] += arm
+                terms.append((w, arm))
+        if terms:
+            _register_gyro_terms(self.data, terms)
+        self._has_gyro = bool(terms)
+        self.masses = {n: prm.mass for n, prm in zip(self.vehicle_names, self.params)}
+        self._load_adr, self._cables = {}, {}
+        for name, m, p, v, cables in loads:
+            jid = self.model.joint(f"{name}_free").id
+            self._load_adr[name] = (self.model.jnt_qposadr[jid], self.model.jnt_dofadr[jid])
+            self.data.qvel[self._load_adr[name][1]:self._load_adr[name][1] + 3] = finite_vector("load_velocity", v)
+            self.masses[name] = m
+            for veh, L in cables:
+                if veh not in self.vehicle_names:
+                    raise ValueError(f"load {name!r}: cable to unknown vehicle {veh!r}")
+                d = float(np.linalg.norm(np.asarray(p, float) - dict(zip(self.vehicle_names, (sp["pos"] for sp in specs)))[veh]))
+                if d > L * (1 + 1e-9):
+                    raise ValueError(f"load_position is {d:.6g} m from {veh}, beyond its cable ({L} m)")
+                self._cables[(name, veh)] = self.model.tendon(cable_name(name, veh)).id
         self._ground = self.model.geom("ground").id
-        self._vehicle_geoms = {g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == self._bid}
+        self._vehicle_geoms = [{g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == self.model.body(n).id}
+                               for n in self.vehicle_names]
+        self.max_tension = {k: 0.0 for k in self._cables}
         mujoco.mj_forward(self.model, self.data)
-
-    def _load_spec(self, s, **load_kw):
-        if load_kw:
-            raise TypeError(f"unexpected arguments {sorted(load_kw)} for the quadrotor backend")
-        return None
-
-    def _init_load(self, load) -> None:
-        pass
 
     @property
     def t(self) -> float:
@@ -150,18 +189,18 @@ class MujocoQuadrotor:
     def t(self, value: float) -> None:  # e.g. to start the sim clock elsewhere than 0
         self.data.time = finite_scalar("t", value)
 
-    # -- PhysicsBackend -------------------------------------------------------------
-    def step(self, dt: float, thrust: float, torque) -> None:
-        prm = self.params
+    # -- the multi-vehicle backend interface ------------------------------------------
+    def step_vehicles(self, dt: float, thrusts, torques) -> None:
         n = max(1, math.ceil(positive("dt", dt) / self.timestep - 1e-9))
         h = dt / n
         if h != self.model.opt.timestep:
             self.model.opt.timestep = h
-        T = min(max(finite_scalar("thrust", thrust), 0.0), prm.thrust_max)
-        tau = np.clip(finite_vector("torque", torque), -prm.torque_max, prm.torque_max)
-        self.data.ctrl[0] = T
-        self.data.ctrl[1:4] = tau
-        if self._armature:
+        for i, prm in enumerate(self.params):
+            self.data.ctrl[4 * i] = min(max(finite_scalar(f"thrust[{i}]" if i else "thrust", thrusts[i]), 0.0),
+                                        prm.thrust_max)
+            self.data.ctrl[4 * i + 1:4 * i + 4] = np.clip(finite_vector("torque", torques[i]),
+                                                          -prm.torque_max, prm.torque_max)
+        if self._has_gyro:
             with _GyroCallback():
                 self._substeps(n)
         else:
@@ -170,52 +209,185 @@ class MujocoQuadrotor:
     def _substeps(self, n: int) -> None:
         for _ in range(n):
             mujoco.mj_step(self.model, self.data)
-            self._after_substep()
+            if self._cables:   # constraint forces of the state at the substep's start
+                for k in self._cables:
+                    self.max_tension[k] = max(self.max_tension[k], self._limit_force(k))
 
-    def _after_substep(self) -> None:
-        pass
+    def vehicle_state(self, i: int) -> RigidBodyState:
+        q, v = self.data.qpos, self.data.qvel
+        a, b = self._q[i], self._v[i]
+        R = np.empty(9)
+        if self.joints[i] == "free":
+            mujoco.mju_quat2Mat(R, q[a + 3:a + 7])
+            return RigidBodyState(q[a:a + 3].copy(), v[b:b + 3].copy(), R.reshape(3, 3), v[b + 3:b + 6].copy())
+        mujoco.mju_quat2Mat(R, q[a:a + 4])
+        return RigidBodyState(self.data.xpos[self.model.body(self.vehicle_names[i]).id].copy(), np.zeros(3),
+                              R.reshape(3, 3), v[b:b + 3].copy())
 
-    @property
-    def on_ground(self) -> bool:
-        d = self.data
-        for i in range(d.ncon):
-            g1, g2 = int(d.contact[i].geom1), int(d.contact[i].geom2)
-            if self._ground in (g1, g2) and (g1 in self._vehicle_geoms or g2 in self._vehicle_geoms):
+    def vehicle_on_ground(self, i: int) -> bool:
+        d, geoms = self.data, self._vehicle_geoms[i]
+        for k in range(d.ncon):
+            g1, g2 = int(d.contact[k].geom1), int(d.contact[k].geom2)
+            if self._ground in (g1, g2) and (g1 in geoms or g2 in geoms):
                 return True
         return False
 
-    def vehicle(self) -> RigidBodyState:
-        q, v = self.data.qpos, self.data.qvel
-        a, b = self._qadr, self._vadr
-        R = np.empty(9)
-        mujoco.mju_quat2Mat(R, q[a + 3:a + 7])
-        return RigidBodyState(q[a:a + 3].copy(), v[b:b + 3].copy(), R.reshape(3, 3), v[b + 3:b + 6].copy())
+    def load_state(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        qa, va = self._load_adr[name]
+        return self.data.qpos[qa:qa + 3].copy(), self.data.qvel[va:va + 3].copy()
 
     def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        s = self.vehicle()
-        return {self.vehicle_name: (s.p, s.R)}
+        poses = {}
+        for i, n in enumerate(self.vehicle_names):
+            s = self.vehicle_state(i)
+            poses[n] = (s.p, s.R)
+        for n in self.load_names:
+            poses[n] = (self.load_state(n)[0], np.eye(3))
+        return poses
 
     def body_velocities(self) -> dict[str, np.ndarray]:
-        return {self.vehicle_name: self.vehicle().v}
+        vel = {n: self.vehicle_state(i).v for i, n in enumerate(self.vehicle_names)}
+        vel.update({n: self.load_state(n)[1] for n in self.load_names})
+        return vel
 
     def apply_impulse(self, body: str, impulse) -> None:
+        """A linear impulse (N s) on a body; a vehicle on a stand passes it to the stand."""
         J = finite_vector("impulse", impulse)
-        if body != self.vehicle_name:
+        if body in self.load_names:
+            va = self._load_adr[body][1]
+        elif body in self.vehicle_names:
+            i = self.vehicle_names.index(body)
+            if self.joints[i] == "ball":
+                return
+            va = self._v[i]
+        else:
             raise ValueError(f"unknown body {body!r}; this backend has {sorted(self.body_poses())}")
-        self.data.qvel[self._vadr:self._vadr + 3] += J / self.params.mass
+        self.data.qvel[va:va + 3] += J / self.masses[body]
         mujoco.mj_forward(self.model, self.data)
 
+    # -- diagnostics ----------------------------------------------------------------
+    def tension(self, load: str, vehicle: str) -> float:
+        """Tension (N) of one cable's length-limit constraint in the current state (0 when
+        slack). Runs mj_forward: after mj_step, MuJoCo's constraint forces belong to the
+        state at the start of that step."""
+        mujoco.mj_forward(self.model, self.data)
+        return self._limit_force((load, vehicle))
+
+    def _limit_force(self, key) -> float:
+        d, tid = self.data, self._cables[key]
+        total = 0.0
+        for i in range(d.nefc):
+            if d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_LIMIT_TENDON and d.efc_id[i] == tid:
+                total += float(d.efc_force[i])
+        return total
+
+    def cable_length(self, load: str, vehicle: str) -> float:
+        return float(self.data.ten_length[self._cables[(load, vehicle)]])
+
     def energy(self) -> float:
-        """Kinetic + potential energy (J) as MuJoCo computes it (mjENBL_ENERGY is off: done here)."""
+        """Kinetic + potential energy (J) (mjENBL_ENERGY is off: done here)."""
+        e = 0.0
+        for i, prm in enumerate(self.params):
+            s = self.vehicle_state(i)
+            e += 0.5 * prm.mass * s.v @ s.v + 0.5 * s.omega @ prm.inertia @ s.omega + prm.mass * prm.gravity * s.p[2]
+        g = self.params[0].gravity
+        for n in self.load_names:
+            p, v = self.load_state(n)
+            e += 0.5 * self.masses[n] * v @ v + self.masses[n] * g * p[2]
+        return float(e)
+
+    def momentum(self) -> np.ndarray:
+        vel = self.body_velocities()
+        return sum(self.masses[n] * vel[n] for n in vel)
+
+
+def slung_load_spec(name: str, vehicle: str, state: QuadrotorState, ground_z: float, plane_z: float,
+                    load_mass: float = 0.144, cable_length: float = 0.5, load_position=None,
+                    load_velocity=(0.0, 0.0, 0.0)):
+    """MujocoWorld's load tuple of a slung load (default position ``default_load_position``;
+    a load on the model backends' ground, z = ground_z, rests on MuJoCo's plane)."""
+    L = positive("cable_length", cable_length)
+    if load_position is None:
+        load_position = default_load_position(state.p, L, ground_z)
+    p = finite_vector("load_position", load_position).copy()
+    if p[2] < ground_z:
+        raise ValueError(f"load_position must be at or above ground_z = {ground_z}")
+    if p[2] == ground_z:
+        p[2] = plane_z + LOAD_RADIUS
+    return (name, positive("load_mass", load_mass), p, finite_vector("load_velocity", load_velocity), [(vehicle, L)])
+
+
+class MujocoQuadrotor:
+    """One free-body quadrotor on a ground plane (the PhysicsBackend interface)."""
+
+    _joint = "free"
+
+    def __init__(self, params: QuadrotorPlantParams | None = None, state: QuadrotorState | None = None,
+                 vehicle_name: str = "uav1", ground_z: float = 0.0, timestep: float = 1e-3,
+                 integrator: str = "RK4", gear_height: float = 0.1, **load_kw):
+        self.params = params if params is not None else QuadrotorPlantParams()
+        s = state.copy() if state is not None else QuadrotorState(p=np.array((0.0, 0.0, ground_z)))
+        self.vehicle_name = vehicle_name
+        self.ground_z = ground_z
+        loads = self._loads(s, finite_scalar("ground_z", ground_z) - positive("gear_height", gear_height), **load_kw)
+        self.world = MujocoWorld([(vehicle_name, self.params, s, self._joint)], loads, ground_z=ground_z,
+                                 timestep=timestep, integrator=integrator, gear_height=gear_height)
+        self.model, self.data, self.xml = self.world.model, self.world.data, self.world.xml
+
+    def _loads(self, s, plane_z, **load_kw):
+        if load_kw:
+            raise TypeError(f"unexpected arguments {sorted(load_kw)} for the {type(self).__name__} backend")
+        return []
+
+    @property
+    def t(self) -> float:
+        return self.world.t
+
+    @t.setter
+    def t(self, value: float) -> None:
+        self.world.t = value
+
+    def step(self, dt: float, thrust: float, torque) -> None:
+        self.world.step_vehicles(dt, (thrust,), (torque,))
+
+    @property
+    def on_ground(self) -> bool:
+        return self.world.vehicle_on_ground(0)
+
+    def vehicle(self) -> RigidBodyState:
+        return self.world.vehicle_state(0)
+
+    def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        return self.world.body_poses()
+
+    def body_velocities(self) -> dict[str, np.ndarray]:
+        return self.world.body_velocities()
+
+    def apply_impulse(self, body: str, impulse) -> None:
+        self.world.apply_impulse(body, impulse)
+
+    def energy(self) -> float:
+        return self.world.energy()
+
+    def momentum(self) -> np.ndarray:
+        return self.world.momentum()
+
+
+class MujocoAttitudeStand(MujocoQuadrotor):
+    """A vehicle on a ball joint at its centre of mass (state.p), as ``AttitudeStandModel``."""
+
+    _joint = "ball"
+
+    def __init__(self, params: QuadrotorPlantParams | None = None, state: QuadrotorState | None = None, **kw):
+        super().__init__(params, state if state is not None else QuadrotorState(p=np.array((0.0, 0.0, 1.0))), **kw)
+
+    def angular_momentum(self) -> np.ndarray:
         s = self.vehicle()
-        prm = self.params
-        return float(0.5 * prm.mass * s.v @ s.v + 0.5 * s.omega @ prm.inertia @ s.omega + prm.mass * prm.gravity * s.p[2])
+        return s.R @ self.params.inertia @ s.omega
 
 
 class MujocoSlungLoad(MujocoQuadrotor):
     """The quadrotor with a point-like load on a tendon cable (slack below its length)."""
-
-    _has_load = True
 
     def __init__(self, params: QuadrotorPlantParams | None = None, state: QuadrotorState | None = None,
                  load_mass: float = 0.144, cable_length: float = 0.5, load_position=None,
@@ -223,77 +395,46 @@ class MujocoSlungLoad(MujocoQuadrotor):
         super().__init__(params, state, load_mass=load_mass, cable_length=cable_length,
                          load_position=load_position, load_velocity=load_velocity, **kw)
 
-    def _load_spec(self, s, load_mass, cable_length, load_position, load_velocity):
+    def _loads(self, s, plane_z, load_mass, cable_length, load_position, load_velocity):
         self.m = positive("load_mass", load_mass)
         self.L = positive("cable_length", cable_length)
-        if load_position is None:
-            load_position = default_load_position(s.p, self.L, self.ground_z)
-        p = finite_vector("load_position", load_position).copy()
-        if p[2] < self.ground_z:
-            raise ValueError(f"load_position must be at or above ground_z = {self.ground_z}")
-        if p[2] == self.ground_z:  # on the model backends' ground: resting on the plane
-            p[2] = self._plane_z + LOAD_RADIUS
-        if np.linalg.norm(s.p - p) > self.L * (1 + 1e-9):
-            raise ValueError(f"load_position is {np.linalg.norm(s.p - p):.6g} m from the vehicle, "
-                             f"beyond cable_length {self.L}")
-        self._v0_load = finite_vector("load_velocity", load_velocity)
-        return {"mass": self.m, "length": self.L, "pos": p}
+        return [slung_load_spec(LOAD, self.vehicle_name, s, self.ground_z, plane_z, load_mass, cable_length,
+                                load_position, load_velocity)]
 
-    def _init_load(self, load) -> None:
-        jid = self.model.joint("load_free").id
-        self._lq, self._lv = self.model.jnt_qposadr[jid], self.model.jnt_dofadr[jid]
-        self.data.qvel[self._lv:self._lv + 3] = self._v0_load
-        self._tendon = self.model.tendon("cable").id
-        self.max_tension = 0.0
-
-    def _after_substep(self) -> None:  # constraint forces of the state at the step's start
-        self.max_tension = max(self.max_tension, self._limit_force())
+    @property
+    def max_tension(self) -> float:
+        return self.world.max_tension[(LOAD, self.vehicle_name)]
 
     def cable_tension(self, thrust: float = 0.0) -> float:
-        """Tension (N) of the tendon's length-limit constraint in the current state (0 when
-        slack). Runs mj_forward: after mj_step, MuJoCo's constraint forces belong to the
-        state at the start of that step. (``thrust`` is for interface parity with the model:
-        MuJoCo uses the actuator controls of the last step.)"""
-        mujoco.mj_forward(self.model, self.data)
-        return self._limit_force()
-
-    def _limit_force(self) -> float:
-        d = self.data
-        total = 0.0
-        for i in range(d.nefc):
-            if d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_LIMIT_TENDON and d.efc_id[i] == self._tendon:
-                total += float(d.efc_force[i])
-        return total
+        """Tension (N) of the cable now (0 when slack); ``thrust`` is for interface parity with
+        the model (MuJoCo uses the actuator controls of the last step)."""
+        return self.world.tension(LOAD, self.vehicle_name)
 
     @property
     def cable_length_now(self) -> float:
-        return float(self.data.ten_length[self._tendon])
+        return self.world.cable_length(LOAD, self.vehicle_name)
 
     def load_state(self) -> tuple[np.ndarray, np.ndarray]:
-        q, v = self.data.qpos, self.data.qvel
-        return q[self._lq:self._lq + 3].copy(), v[self._lv:self._lv + 3].copy()
+        return self.world.load_state(LOAD)
 
-    def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        poses = super().body_poses()
-        poses[LOAD] = (self.load_state()[0], np.eye(3))
-        return poses
 
-    def body_velocities(self) -> dict[str, np.ndarray]:
-        vel = super().body_velocities()
-        vel[LOAD] = self.load_state()[1]
-        return vel
+class MujocoTwoQuadLoad(MujocoWorld):
+    """Two quadrotors and one load on two tendon cables; ``TwoQuadLoadModel``'s keywords."""
 
-    def apply_impulse(self, body: str, impulse) -> None:
-        if body == LOAD:
-            self.data.qvel[self._lv:self._lv + 3] += finite_vector("impulse", impulse) / self.m
-            mujoco.mj_forward(self.model, self.data)
-        else:
-            super().apply_impulse(body, impulse)
+    def __init__(self, params=None, states=None, load_mass: float = 0.3, cable_lengths=(1.0, 1.0),
+                 load_position=None, load_velocity=(0.0, 0.0, 0.0), vehicle_names=("uav1", "uav2"),
+                 load_name: str = "load", **kw):
+        params = tuple(params) if params is not None else (QuadrotorPlantParams(),) * 2
+        if states is None:
+            states = [QuadrotorState(p=np.array((-0.5, 0.0, 1.0))), QuadrotorState(p=np.array((0.5, 0.0, 1.0)))]
+        if len(params) != 2 or len(states) != 2 or len(vehicle_names) != 2 or len(cable_lengths) != 2:
+            raise ValueError("two_quad_load needs two params, two states, two vehicle names and two cable lengths")
+        if load_position is None:
+            load_position = hanging_load_position(states[0].p, states[1].p, *cable_lengths)
+        super().__init__([(n, prm, s, "free") for n, prm, s in zip(vehicle_names, params, states)],
+                         [(load_name, load_mass, load_position, load_velocity,
+                           list(zip(vehicle_names, cable_lengths)))], **kw)
+        self.load_name = load_name
 
-    def energy(self) -> float:
-        p, v = self.load_state()
-        return super().energy() + float(0.5 * self.m * v @ v + self.m * self.params.gravity * p[2])
-
-    def momentum(self) -> np.ndarray:
-        return self.params.mass * self.vehicle().v + self.m * self.load_state()[1]
-
+    def cable_tensions(self, thrusts=None) -> tuple[float, float]:
+        return tuple(self.tension(self.load_name, n) for n in self.vehicle_names)

@@ -44,18 +44,37 @@ def _vec(x) -> str:
     return " ".join(repr(float(c)) for c in x)
 
 
-def vehicle_body(name: str, mass: float, inertia: np.ndarray, pos, quat_wxyz, gear_height: float) -> str:
-    z = -(gear_height - FOOT_RADIUS)
-    feet = "\n".join(
-        f'      <geom name="{name}_foot{i}" type="sphere" size="{FOOT_RADIUS}" pos="{sx * FOOT_SPAN} {sy * FOOT_SPAN} {z!r}" '
-        f'mass="0" condim="3" friction="1 0.005 0.0001"/>'
-        for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))))
+def vehicle_body(name: str, mass: float, inertia: np.ndarray, pos, quat_wxyz, gear_height: float,
+                 joint: str = "free") -> str:
+    """A vehicle body: a free body with four feet, or (joint "ball") a body on a ball joint at
+    its centre of mass (an attitude stand: no contact geoms, it cannot reach the ground)."""
+    if joint == "ball":
+        geoms = f'      <joint name="{name}_ball" type="ball" pos="0 0 0"/>'
+    else:
+        z = -(gear_height - FOOT_RADIUS)
+        geoms = f'      <freejoint name="{name}_free"/>\n' + "\n".join(
+            f'      <geom name="{name}_foot{i}" type="sphere" size="{FOOT_RADIUS}" pos="{sx * FOOT_SPAN} {sy * FOOT_SPAN} {z!r}" '
+            f'mass="0" condim="3" friction="1 0.005 0.0001"/>'
+            for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))))
     return f"""    <body name="{name}" pos="{_vec(pos)}" quat="{_vec(quat_wxyz)}">
-      <freejoint name="{name}_free"/>
+{geoms}
       <inertial pos="0 0 0" mass="{mass!r}" {_inertia_attr(inertia)}/>
-{feet}
       <site name="{name}_com" pos="0 0 0" size="0.01"/>
     </body>"""
+
+
+def load_body(name: str, mass: float, pos) -> str:
+    i_load = 0.4 * mass * LOAD_RADIUS**2
+    return f"""    <body name="{name}" pos="{_vec(pos)}">
+      <freejoint name="{name}_free"/>
+      <inertial pos="0 0 0" mass="{mass!r}" diaginertia="{i_load!r} {i_load!r} {i_load!r}"/>
+      <geom name="{name}_geom" type="sphere" size="{LOAD_RADIUS}" mass="0" condim="3" friction="1 0.005 0.0001"/>
+      <site name="{name}_attach" pos="0 0 0" size="0.005"/>
+    </body>"""
+
+
+def cable_name(load: str, vehicle: str) -> str:
+    return f"{load}_{vehicle}_cable"
 
 
 def actuators(name: str) -> str:
@@ -65,33 +84,29 @@ def actuators(name: str) -> str:
                      for a, g in gears)
 
 
-def model_xml(*, name: str, mass: float, inertia: np.ndarray, gravity: float, pos, quat_wxyz,
-              ground_z: float, gear_height: float, timestep: float, integrator: str,
-              load: dict | None = None, cable_timeconst: float = 0.002) -> str:
-    """The MJCF string. ``load``: None (quadrotor) or {"mass", "length", "pos"} (slung load)."""
+def world_xml(*, vehicles: list[dict], loads: list[dict] = (), gravity: float, ground_z: float,
+              gear_height: float, timestep: float, integrator: str, cable_timeconst: float = 0.002,
+              model: str = "tps_lab_world") -> str:
+    """The MJCF of a world: ``vehicles`` {name, mass, inertia, pos, quat_wxyz, joint ("free" or
+    "ball")}, ``loads`` {name, mass, pos, cables: [(vehicle name, length)]}. Actuators in the
+    order of ``vehicles``, four each (thrust, torque_x, torque_y, torque_z)."""
     plane_z = ground_z - gear_height
-    bodies = [vehicle_body(name, mass, inertia, pos, quat_wxyz, gear_height)]
-    tendon = contact = ""
-    if load is not None:
-        m, L = float(load["mass"]), float(load["length"])
-        i_load = 0.4 * m * LOAD_RADIUS**2
-        bodies.append(f"""    <body name="load" pos="{_vec(load['pos'])}">
-      <freejoint name="load_free"/>
-      <inertial pos="0 0 0" mass="{m!r}" diaginertia="{i_load!r} {i_load!r} {i_load!r}"/>
-      <geom name="load_geom" type="sphere" size="{LOAD_RADIUS}" mass="0" condim="3" friction="1 0.005 0.0001"/>
-      <site name="load_attach" pos="0 0 0" size="0.005"/>
-    </body>""")
-        tendon = f"""  <tendon>
-    <spatial name="cable" limited="true" range="0 {L!r}" solreflimit="{cable_timeconst!r} 2" solimplimit="0.99 0.999 0.001" width="0.002">
-      <site site="{name}_com"/>
-      <site site="load_attach"/>
-    </spatial>
-  </tendon>"""
-        contact = f"""  <contact>
-    <exclude body1="{name}" body2="load"/>
-  </contact>"""
+    bodies = [vehicle_body(v["name"], v["mass"], v["inertia"], v["pos"], v["quat_wxyz"], gear_height,
+                           v.get("joint", "free")) for v in vehicles]
+    tendons, excludes = [], []
+    for ld in loads:
+        bodies.append(load_body(ld["name"], float(ld["mass"]), ld["pos"]))
+        for veh, L in ld["cables"]:
+            tendons.append(f"""    <spatial name="{cable_name(ld['name'], veh)}" limited="true" range="0 {float(L)!r}" solreflimit="{cable_timeconst!r} 2" solimplimit="0.99 0.999 0.001" width="0.002">
+      <site site="{veh}_com"/>
+      <site site="{ld['name']}_attach"/>
+    </spatial>""")
+            excludes.append(f'    <exclude body1="{veh}" body2="{ld["name"]}"/>')
+    tendon = "  <tendon>\n" + "\n".join(tendons) + "\n  </tendon>" if tendons else ""
+    contact = "  <contact>\n" + "\n".join(excludes) + "\n  </contact>" if excludes else ""
     body_xml = "\n".join(bodies)
-    return f"""<mujoco model="tps_lab_{'slung_load' if load else 'quadrotor'}">
+    acts = "\n".join(actuators(v["name"]) for v in vehicles)
+    return f"""<mujoco model="{model}">
   <option timestep="{timestep!r}" gravity="0 0 {-gravity!r}" integrator="{integrator}"/>
   <worldbody>
     <geom name="ground" type="plane" size="0 0 1" pos="0 0 {plane_z!r}" condim="3" friction="1 0.005 0.0001"/>
@@ -100,7 +115,7 @@ def model_xml(*, name: str, mass: float, inertia: np.ndarray, gravity: float, po
 {tendon}
 {contact}
   <actuator>
-{actuators(name)}
+{acts}
   </actuator>
 </mujoco>
 """

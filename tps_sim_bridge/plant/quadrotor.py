@@ -23,7 +23,7 @@ from tps_control.geometry import is_rotation
 from tps_control.quadrotor import IRIS_INERTIA, IRIS_MASS
 
 from tps_sim_bridge.plant.aero import rotor_drag_accel
-from tps_sim_bridge.plant.so3_integrator import rkmk4_step_floats
+from tps_sim_bridge.plant.so3_integrator import euler_omega_dot, rkmk4_step_floats
 
 INNER_LOOPS = ("torque", "rate")
 
@@ -112,11 +112,10 @@ class QuadrotorPlant:
         ax, ay, az = (prm.F_ext / prm.mass).tolist()
         J, Jinv = self._J, self._Jinv_t
         if prm.inner_loop == "torque":
+            tau = (ux, uy, uz)
+
             def omega_dot(w):
-                jw = rot3.apply(J, w)
-                return rot3.apply(Jinv, (ux - (w[1] * jw[2] - w[2] * jw[1]),
-                                         uy - (w[2] * jw[0] - w[0] * jw[2]),
-                                         uz - (w[0] * jw[1] - w[1] * jw[0])))
+                return euler_omega_dot(J, Jinv, tau, w)
         else:
             k = 1.0 / prm.rate_time_constant
 

@@ -10,7 +10,8 @@ at the vehicle's centre of mass, so the cable acts on the vehicle's translation 
     J omega' = tau - omega x J omega,    R' = R S(omega)
 
 (thesis notation: P, V vehicle; p, v load; n = (P - p)/|P - p|). The branch is chosen at
-the start of a step (taut while |P - p| >= L - tol and T_c > 0), the step is RKMK4
+the start of a step (taut while |P - p| >= L - tol, the ends are not approaching -- a
+cable cannot push -- and T_c > 0), the step is RKMK4
 (``so3_integrator``) with the inputs held, and afterwards a taut cable is projected back
 onto |P - p| = L, (P - p)^T (V - v) = 0 (mass-weighted: centre of mass and momentum kept);
 a slack cable that overshot its length re-tensions inelastically by the same projection.
@@ -19,7 +20,7 @@ Ground at z = ground_z, simply: the vehicle rests on it (level, at rest) while i
 cannot carry its own weight, as in ``backends.QuadrotorModel``; the load stops on it
 (z = ground_z, velocity zeroed: inelastic with friction), which leaves the cable slack or
 at its length. While the vehicle rests, it is immovable for the cable (inverse mass 0).
-Bodies: {vehicle_name: (P, R), "load": (p, I)}.
+Bodies: {vehicle_name: (P, R), load_name (default "load"): (p, I)}.
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ from tps_control.geometry import heading, is_rotation, rot_z
 from tps_sim_bridge.plant import cable
 from tps_sim_bridge.plant.backends import RigidBodyState
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
-from tps_sim_bridge.plant.so3_integrator import rkmk4_step_floats
+from tps_sim_bridge.plant.so3_integrator import euler_omega_dot, rkmk4_step_floats
 
 _E3 = np.array((0.0, 0.0, 1.0))
 LOAD = "load"
@@ -63,7 +64,7 @@ class QuadrotorLoadModel:
     def __init__(self, params: QuadrotorPlantParams | None = None, state: QuadrotorState | None = None,
                  load_mass: float = 0.144, cable_length: float = 0.5, load_position=None,
                  load_velocity=(0.0, 0.0, 0.0), vehicle_name: str = "uav1", ground_z: float = 0.0,
-                 slack_tolerance: float = 1e-9):
+                 slack_tolerance: float = 1e-9, load_name: str = LOAD):
         self.params = params if params is not None else QuadrotorPlantParams()
         if self.params.inner_loop != "torque":
             raise ValueError("QuadrotorLoadModel takes thrust and torque: inner_loop must be 'torque'")
@@ -84,7 +85,7 @@ class QuadrotorLoadModel:
             raise ValueError(f"load_position is {length:.6g} m from the vehicle, beyond cable_length {self.L}")
         if self.p[2] < self.ground_z or self.P[2] < self.ground_z:
             raise ValueError(f"vehicle and load must start at or above ground_z = {self.ground_z}")
-        self.vehicle_name = vehicle_name
+        self.vehicle_name, self.load_name = vehicle_name, load_name
         self.slack_tolerance = float(slack_tolerance)
         self.t = 0.0
         self.retensions = 0
@@ -117,21 +118,21 @@ class QuadrotorLoadModel:
         return RigidBodyState(self.P.copy(), self.V.copy(), self.R.copy(), self.omega.copy())
 
     def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        return {self.vehicle_name: (self.P.copy(), self.R.copy()), LOAD: (self.p.copy(), np.eye(3))}
+        return {self.vehicle_name: (self.P.copy(), self.R.copy()), self.load_name: (self.p.copy(), np.eye(3))}
 
     def body_velocities(self) -> dict[str, np.ndarray]:
         """World velocities (m/s) of the bodies, for drag models."""
-        return {self.vehicle_name: self.V.copy(), LOAD: self.v.copy()}
+        return {self.vehicle_name: self.V.copy(), self.load_name: self.v.copy()}
 
     def apply_impulse(self, body: str, impulse) -> None:
         J = finite_vector("impulse", impulse)
         if body == self.vehicle_name:
             self.V = self.V + J / self.params.mass
             self._on_ground = False
-        elif body == LOAD:
+        elif body == self.load_name:
             self.v = self.v + J / self.m
         else:
-            raise ValueError(f"unknown body {body!r}; this backend has {self.vehicle_name!r} and 'load'")
+            raise ValueError(f"unknown body {body!r}; this backend has {self.vehicle_name!r} and {self.load_name!r}")
         if self.taut and self._separating():  # the taut cable transmits the radial part at once
             self._project()
 
@@ -166,8 +167,9 @@ class QuadrotorLoadModel:
         prm = self.params
         M, m, g = prm.mass, self.m, prm.gravity
         J, Jinv = self._J, self._Jinv_t
-        tx, ty, tz = tau.tolist()
-        taut = self.taut and self._tension(self.P, self.V, self.R, self.p, self.v, T) > 0.0
+        tau_t = tuple(tau.tolist())
+        taut = (self.taut and not self._approaching()
+                and self._tension(self.P, self.V, self.R, self.p, self.v, T) > 0.0)
         tensions = []
 
         def f(t, x, R):
@@ -184,10 +186,7 @@ class QuadrotorLoadModel:
                 for i in range(3):
                     aq[i] -= Tc / M * n[i]
                     al[i] += Tc / m * n[i]
-            jw = rot3.apply(J, w)
-            wd = rot3.apply(Jinv, (tx - (w[1] * jw[2] - w[2] * jw[1]), ty - (w[2] * jw[0] - w[0] * jw[2]),
-                                   tz - (w[0] * jw[1] - w[1] * jw[0])))
-            return (*V, *aq, *wd, *v, *al), w
+            return (*V, *aq, *euler_omega_dot(J, Jinv, tau_t, w), *v, *al), w
 
         x0 = (*self.P.tolist(), *self.V.tolist(), *self.omega.tolist(), *self.p.tolist(), *self.v.tolist())
         x1, R1 = rkmk4_step_floats(f, self.t, x0, rot3.from_array(self.R), dt)
@@ -217,6 +216,11 @@ class QuadrotorLoadModel:
             self._project()
             self.retensions += 1
         self.taut = taut or length >= self.L - self.slack_tolerance
+
+    def _approaching(self) -> bool:
+        """The ends move toward each other (e.g. after a push): the cable goes slack."""
+        n, _ = cable.direction(self.p, self.P)
+        return float(n @ (self.V - self.v)) < -1e-12
 
     def _separating(self) -> bool:
         n, _ = cable.direction(self.p, self.P)

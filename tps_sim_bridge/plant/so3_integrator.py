@@ -57,11 +57,30 @@ def dexp_inv_floats(phi, w) -> tuple:
 
 def rkmk4_step_floats(f, t: float, x: tuple, R: tuple, h: float):
     """:func:`rkmk4_step` on a tuple x and a rot3 R; f(t, x, R) -> (x_dot tuple, omega 3-tuple)."""
+    x1, (R1,) = rkmk4_step_floats_n(lambda ts, xs, Rs: _one(f(ts, xs, Rs[0])), t, x, (R,), h)
+    return x1, R1
+
+
+def _one(out):
+    xd, w = out
+    return xd, (w,)
+
+
+def rkmk4_step_floats_n(f, t: float, x: tuple, Rs: tuple, h: float):
+    """RKMK4 for several rigid bodies at once (x and rotations R_1..R_k stepped together, e.g.
+    two vehicles on one load): f(t, x, Rs) -> (x_dot tuple, (omega_1, ..., omega_k));
+    returns (x1, Rs1). Each R_i = R_i0 exp(S(phi_i)) as in :func:`rkmk4_step`."""
+    zero = (0.0, 0.0, 0.0)
+
     def stage(ts, c, kx, kp):
-        xs = x if c == 0.0 else tuple(a + c * b for a, b in zip(x, kx))
-        phi = (0.0, 0.0, 0.0) if c == 0.0 else (c * kp[0], c * kp[1], c * kp[2])
-        xd, w = f(ts, xs, R if c == 0.0 else rot3.mul(R, rot3.exp(phi)))
-        return xd, dexp_inv_floats(phi, w)
+        if c == 0.0:
+            xs, Rc, phis = x, Rs, (zero,) * len(Rs)
+        else:
+            xs = tuple(a + c * b for a, b in zip(x, kx))
+            phis = tuple((c * k[0], c * k[1], c * k[2]) for k in kp)
+            Rc = tuple(rot3.mul(R, rot3.exp(phi)) for R, phi in zip(Rs, phis))
+        xd, ws = f(ts, xs, Rc)
+        return xd, tuple(dexp_inv_floats(phi, w) for phi, w in zip(phis, ws))
 
     k1x, k1p = stage(t, 0.0, None, None)
     k2x, k2p = stage(t + 0.5 * h, 0.5 * h, k1x, k1p)
@@ -69,5 +88,16 @@ def rkmk4_step_floats(f, t: float, x: tuple, R: tuple, h: float):
     k4x, k4p = stage(t + h, h, k3x, k3p)
     s = h / 6.0
     x1 = tuple(a + s * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1x, k2x, k3x, k4x))
-    phi1 = tuple(s * (b + 2.0 * c + 2.0 * d + e) for b, c, d, e in zip(k1p, k2p, k3p, k4p))
-    return x1, rot3.mul(R, rot3.exp(phi1))
+    Rs1 = []
+    for R, p1, p2, p3, p4 in zip(Rs, k1p, k2p, k3p, k4p):
+        phi1 = tuple(s * (b + 2.0 * c + 2.0 * d + e) for b, c, d, e in zip(p1, p2, p3, p4))
+        Rs1.append(rot3.mul(R, rot3.exp(phi1)))
+    return x1, tuple(Rs1)
+
+
+def euler_omega_dot(J, Jinv, tau, w) -> tuple:
+    """omega' = J^-1 (tau - omega x J omega) (Euler's equations, body frame) on 3-tuples;
+    J, Jinv as rot3 matrices."""
+    jw = rot3.apply(J, w)
+    return rot3.apply(Jinv, (tau[0] - (w[1] * jw[2] - w[2] * jw[1]), tau[1] - (w[2] * jw[0] - w[0] * jw[2]),
+                             tau[2] - (w[0] * jw[1] - w[1] * jw[0])))
