@@ -40,10 +40,10 @@ def node_entries(scenario: str, params_dir, speed=None, udp_port=None, lock_step
     """launch_ros Node keyword arguments, one dict per scenario process (no launch import); a
     composed process (tps_compose) gets its nodes' parameter files as arguments."""
     from tps_sim_bridge.sitl.processes import free_udp_port
-    from tps_sim_bridge.sitl.scenario import ComposedSpec, build_nodes, load, plant_names
+    from tps_sim_bridge.sitl.scenario import ComposedSpec, build_nodes, link_names, load
 
     scn = load(scenario_path(scenario))
-    ports = {p: (udp_port + i if udp_port else free_udp_port()) for i, p in enumerate(plant_names(scn))}
+    ports = {p: (udp_port + i if udp_port else free_udp_port()) for i, p in enumerate(link_names(scn))}
     out = []
     for s in build_nodes(scn, share_dir(), ports, speed, lock_step, compose):
         if isinstance(s, ComposedSpec):

@@ -52,8 +52,8 @@ def test_bad_push_and_unknown_system_are_named(ros_env):
         build(ros_env, 'realism.pushes:=["soon load 1 0 0"]')
     with pytest.raises(ConfigError, match="realism"):
         build(ros_env, 'realism.pushes:=["1.0 cable 1 0 0"]')
-    with pytest.raises(ConfigError, match="backend"):
-        build(ros_env, 'system:=two_quad_load')
+    with pytest.raises(ConfigError, match="system"):
+        build(ros_env, 'system:=hexacopter')
 
 
 def test_battery_sag_is_reported_in_telemetry(ros_env):

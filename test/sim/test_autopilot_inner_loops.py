@@ -46,7 +46,7 @@ def make_plant(**copter_params):
     prm = QuadrotorPlantParams()
     be = make_backend("model", "quadrotor", params=prm)
     cop = Copter(CopterConfig(require_external_nav=False), {"MOT_THST_HOVER": 0.5, **copter_params})
-    return SilPlant(be, cop, AttitudeRateController(), ThrustMap(prm.thrust_max, 0.65),
+    return SilPlant.single(be, cop, AttitudeRateController(), ThrustMap(prm.thrust_max, 0.65),
                     SimulatedMocap(MocapConfig(), ["uav1"]), weight_n=prm.mass * prm.gravity), be, cop
 
 

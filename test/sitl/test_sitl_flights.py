@@ -132,6 +132,31 @@ def test_quadrotor_circle(tmp_path, ros_env, console_script, level):
         assert np.allclose(fit.d[:2], plant['realism.rotor_drag'][:2], rtol=0.1)
 
 
+@pytest.mark.parametrize('engine', ['model', 'mujoco'])
+def test_two_quadrotors_in_one_world(tmp_path, ros_env, console_script, engine):
+    """Two quadrotors in one sil_plant world (two_quadrotors_circle.yaml), each its own
+    emulated ArduCopter, MAVLink link, controller and bridge, half a circle apart: each tracks
+    as one vehicle alone does (the thrust_rates tolerance), the two alike, never closer than
+    1.5 m."""
+    name = 'two_quadrotors_circle' + ('_mujoco' if engine == 'mujoco' else '')
+    r, result, s, _ = _fly(tmp_path, ros_env, console_script, _short(tmp_path, name))
+    assert r.returncode == 0, _explain(r, result)
+    rms = {}
+    for ns in ('/uav1', '/uav2'):
+        tr = s['vehicles'][ns]['tracking_error']
+        assert tr['tracked_body'] == ns and tr['samples'] > 1000
+        assert abs(tr['rms_m'] - INPROCESS_RMS_M['thrust_rates']) < _tolerance('thrust_rates'), (ns, tr)
+        assert s['vehicles'][ns]['setpoints']['rate_hz'] > 150
+        rms[ns] = tr['rms_m']
+    print(f'SITL two quadrotors ({engine}): RMS {1e3 * rms["/uav1"]:.1f} / {1e3 * rms["/uav2"]:.1f} mm, '
+          f'least separation {s["group"]["min_separation_m"]:.2f} m')
+    assert abs(rms["/uav1"] - rms["/uav2"]) < 2e-3        # the same flight, mirrored
+    assert s['group']['pair'] == '/uav1-/uav2' and s['group']['min_separation_m'] > 1.5
+    m = result['mission']
+    assert m['completed'] and m['disarmed'] and set(m['vehicles']) == {'uav1', 'uav2'}
+    assert all(v['completed'] for v in m['vehicles'].values())
+
+
 def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):
     """The same flight in process, with what the SITL plant and mocap add that the thesis's
     Fig 2.10 leaves out: the scenario's attitude inner loop (2.5.26) with its k_theta_bar,

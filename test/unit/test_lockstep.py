@@ -118,7 +118,7 @@ def flying_plant(occlusions=()):
     cop = Copter(CopterConfig(require_external_nav=False),
                  {"MOT_THST_HOVER": prm.mass * prm.gravity / prm.thrust_max, "GUID_OPTIONS": 8})
     link = FedLink()
-    plant = SilPlant(backend, cop, AttitudeRateController(), ThrustMap(prm.thrust_max, 0.65),
+    plant = SilPlant.single(backend, cop, AttitudeRateController(), ThrustMap(prm.thrust_max, 0.65),
                      SimulatedMocap(MocapConfig(rate_hz=200, latency_s=0.005, occlusions=occlusions),
                                     list(backend.body_poses()), t0=backend.t),
                      link=link, physics_rate_hz=1200, autopilot_rate_hz=400,

@@ -42,7 +42,7 @@ def test_launch_nodes_equal_the_runners(tmp_path, path):
     mod = _module()
     entries = mod.node_entries(path.stem, tmp_path / 'launch', speed=1.5, udp_port=42000)
     scn = sc.load(path)
-    runner = sc.build_nodes(scn, sc.config_root(), {p: 42000 + i for i, p in enumerate(sc.plant_names(scn))},
+    runner = sc.build_nodes(scn, sc.config_root(), {p: 42000 + i for i, p in enumerate(sc.link_names(scn))},
                             speed=1.5)
     assert [e['executable'] for e in entries] == [s.executable for s in runner]
     assert [e.get('namespace', '') for e in entries] == [s.namespace for s in runner]

@@ -25,13 +25,16 @@ def test_the_thesis_scenarios_are_there():
 def test_every_scenario_loads_and_builds(path):
     scn = sc.load(path)
     assert scn.name == path.stem
-    ports = {p: 40000 + i for i, p in enumerate(sc.plant_names(scn))}
+    ports = {p: 40000 + i for i, p in enumerate(sc.link_names(scn))}
     specs = sc.build_nodes(scn, REPO, ports)
     by_exe = {s.executable: s for s in specs}
     plant, bridge = by_exe['sil_plant'], by_exe['mavlink_bridge']
-    # the MAVLink wiring: the plant sends to the port the bridge listens on
-    assert plant.parameters['mavlink.udp_out'] == '127.0.0.1:40000'
-    assert bridge.parameters['connection.url'] == 'udpin:127.0.0.1:40000'
+    bridges = [s for s in specs if s.executable == 'mavlink_bridge']
+    # the MAVLink wiring: the plant sends each vehicle's link to the port its bridge listens on
+    outs = plant.parameters.get('mavlink.udp_outs') or [plant.parameters['mavlink.udp_out']]
+    assert outs == [f'127.0.0.1:{40000 + i}' for i in range(len(scn.vehicle_names))]
+    assert [b.parameters['connection.url'] for b in bridges] == [f'udpin:{o}' for o in outs]
+    assert [b.namespace for b in bridges] == [f'/{v}' for v in scn.vehicle_names]
     assert plant.parameters['mavlink.tcp_port'] == 0
     assert plant.parameters['real_time_factor'] == scn.real_time_factor
     for s in specs:   # the clock source alone runs on its own time
@@ -198,3 +201,61 @@ def test_lock_step_refuses_a_timer_triggered_controller(tmp_path):
     with pytest.raises(sc.ScenarioError, match='lock_step needs trigger: odometry'):
         sc.build_nodes(sc.load(p), REPO, {'plant': 1})
     assert sc.build_nodes(sc.load(p), REPO, {'plant': 1}, lock_step=False)
+
+
+TWO = REPO / 'config' / 'scenarios' / 'two_quadrotors_circle.yaml'
+
+
+def test_a_vehicles_scenario_instantiates_its_templates_per_vehicle():
+    scn = sc.load(TWO)
+    assert scn.vehicle_names == ['uav1', 'uav2'] and scn.vehicle == 'uav1'
+    specs = sc.build_nodes(scn, REPO, {'plant.uav1': 40000, 'plant.uav2': 40001})
+    names = [s.name for s in specs]
+    assert names == ['plant', 'mocap', 'controller_uav1', 'controller_uav2', 'bridge_uav1', 'bridge_uav2']
+    by = {s.name: s for s in specs}
+    assert by['controller_uav2'].parameters['trajectory.phase'] == pytest.approx(3.141592653589793)
+    assert by['controller_uav1'].parameters['trajectory.phase'] == 0.0       # the params_file's
+    plant = by['plant'].parameters
+    assert plant['vehicle_names'] == ['uav1', 'uav2']
+    assert plant['vehicle.initial_positions'] == [1.0, 0.0, 0.0, -1.0, 0.0, 0.0]
+    assert '/uav2/odom' in scn.record_topics and '/uav1/mavlink/armed' in scn.record_topics
+    assert all('{vehicle}' not in t for t in scn.record_topics)
+
+
+def _two(tmp_path, **changes):
+    raw = yaml.safe_load(TWO.read_text())
+    for k, v in changes.items():
+        if v is None:
+            raw.pop(k, None)
+        else:
+            raw[k] = v
+    p = tmp_path / 'two.yaml'
+    p.write_text(yaml.safe_dump(raw))
+    return p
+
+
+def test_vehicle_steps_and_bad_vehicles_are_named(tmp_path):
+    raw = yaml.safe_load(TWO.read_text())
+    mission = raw['mission'] + [{'step': 'wait', 'duration_s': 1.0, 'vehicle': 'uav2'}]
+    scn = sc.load(_two(tmp_path, mission=mission))
+    assert len(scn.mission_of('uav2')) == len(scn.mission_of('uav1')) + 1
+    with pytest.raises(sc.ScenarioError, match=r'mission\[8\]\.vehicle'):
+        sc.load(_two(tmp_path, mission=raw['mission'] + [{'step': 'wait', 'duration_s': 1.0, 'vehicle': 'uav9'}]))
+    with pytest.raises(sc.ScenarioError, match="either 'vehicle' or 'vehicles'"):
+        sc.load(_two(tmp_path, vehicle='uav1'))
+    with pytest.raises(sc.ScenarioError, match=r'vehicles\[1\]\.name'):
+        sc.load(_two(tmp_path, vehicles=[{'name': 'uav1', 'initial_position': [0, 0, 0]}] * 2))
+    with pytest.raises(sc.ScenarioError, match=r'vehicles\[0\]\.initial_position'):
+        sc.load(_two(tmp_path, vehicles=[{'name': 'a', 'initial_position': [0, 0]},
+                                         {'name': 'b', 'initial_position': [1, 0, 0]}]))
+    nodes = raw['nodes']
+    nodes['bridge']['per_vehicle'] = False
+    with pytest.raises(sc.ScenarioError, match=r'nodes\.bridge\.per_vehicle: .* a bridge per vehicle'):
+        sc.load(_two(tmp_path, nodes=nodes))
+    one = yaml.safe_load(TWO.read_text())
+    one['vehicle'] = 'uav1'
+    del one['vehicles']
+    p = tmp_path / 'one.yaml'
+    p.write_text(yaml.safe_dump(one))
+    with pytest.raises(sc.ScenarioError, match="per_vehicle: needs 'vehicles'"):
+        sc.load(p)

@@ -22,6 +22,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 ACCEPT_EVERY = 40   # polls between tries to accept a TCP client (a failing accept() costs a raise)
 
 
+def wait_any(links, timeout_s: float) -> None:
+    """Block until any of the links has something to read, at most timeout_s."""
+    select.select([s for link in links for s in link.sockets()], [], [], max(0.0, timeout_s))
+
+
 class MavlinkLink:
     def __init__(self, tcp_host: str = "127.0.0.1", tcp_port: int = 5760, udp_out: str = "",
                  sysid: int = 1, compid: int = mavlink2.MAV_COMP_ID_AUTOPILOT1):
@@ -100,9 +105,12 @@ class MavlinkLink:
 
     def wait(self, timeout_s: float) -> None:
         """Block until something can be read (or a client connects), at most timeout_s."""
-        socks = [s for s in (self._client if self._client is not None else self._server, self._udp)
-                 if s is not None]
-        select.select(socks, [], [], max(0.0, timeout_s))
+        wait_any([self], timeout_s)
+
+    def sockets(self) -> list:
+        """What :meth:`poll` reads: the client (or the server, to accept one) and the UDP link."""
+        return [s for s in (self._client if self._client is not None else self._server, self._udp)
+                if s is not None]
 
     def send(self, name: str, fields: dict) -> None:
         fields = {k: (v.encode() if isinstance(v, str) else v) for k, v in fields.items()}

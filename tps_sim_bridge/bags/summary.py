@@ -186,6 +186,30 @@ def synchronization(fl: Flight, threshold: float) -> dict | None:
             "(the neighbour graph is not in the bag)", "_t": t - fl.t0, "_angles": ang}
 
 
+def separation(fl: Flight) -> dict | None:
+    """Group metric of several vehicles: the least distance between any two (odometry, the
+    other's position linearly interpolated at one's stamps, over the time both are recorded)."""
+    vehicles = sorted(ns for ns in fl.odom if ns != "/load" and not ns.endswith("_load"))
+    if len(vehicles) < 2:
+        return None
+    pairs = {}
+    for i, a in enumerate(vehicles):
+        for b in vehicles[i + 1:]:
+            oa, ob = fl.odom[a], fl.odom[b]
+            t = oa.stamp[(oa.stamp >= ob.stamp[0]) & (oa.stamp <= ob.stamp[-1])]
+            if t.size == 0:
+                continue
+            pa = np.column_stack([np.interp(t, oa.stamp, oa.p[:, k]) for k in range(3)])
+            pb = np.column_stack([np.interp(t, ob.stamp, ob.p[:, k]) for k in range(3)])
+            d = np.linalg.norm(pa - pb, axis=1)
+            j = int(np.argmin(d))
+            pairs[f"{a}-{b}"] = {"min_m": float(d[j]), "at_s": float(t[j] - fl.t0)}
+    if not pairs:
+        return None
+    worst = min(pairs, key=lambda k: pairs[k]["min_m"])
+    return {"min_separation_m": pairs[worst]["min_m"], "pair": worst, "pairs": pairs}
+
+
 def events(fl: Flight) -> list[dict]:
     """Everything on the event axis: mode/status changes, abort requests, bridge/failsafe
     statuses, tracking_lost changes, saturation spans."""
@@ -262,6 +286,7 @@ def summarize(fl: Flight, settle_time: float = 5.0, b_true=None, sync_threshold:
     if sy is not None:
         arrays["sync"] = {"t": sy.pop("_t"), "angles": sy.pop("_angles"), "pairs": sy["pairs"]}
     s["synchronization"] = sy
+    s["group"] = separation(fl)
     s["events"] = events(fl)
     s["dropped"] = dropped(fl)
     return _clean(s), arrays
@@ -308,6 +333,10 @@ def markdown(s: dict) -> str:
     if sy:
         L += ["## Synchronization", "", f"* time to synchronization (all pair angles < "
               f"{sy['threshold_rad']:g} rad): {f(sy['time_to_sync_s'], ' s')}", ""]
+    gr = s.get("group")
+    if gr:
+        L += ["## Group", "", f"* least separation {f(gr['min_separation_m'], ' m')} ({gr['pair']}, at "
+              f"{gr['pairs'][gr['pair']]['at_s']:.1f} s)", ""]
     L += ["## Dropped messages", ""]
     rec = s["dropped"]["recorder"]
     if rec:

@@ -1,8 +1,10 @@
-"""``sil_plant``: the SIL stand-in for vehicle + autopilot + mocap system.
+"""``sil_plant``: the SIL stand-in for vehicles + autopilots + mocap system.
 
-A physics backend (``backend``/``system`` from tps_sim_bridge.plant.backends), the emulated
-ArduCopter (MAVLink on TCP ``mavlink.tcp_host:mavlink.tcp_port``, optional UDP out) and
-simulated mocap, stepped at ``physics_rate_hz`` by ``tps_sim_bridge.sil.plant.SilPlant``.
+A world of one or more vehicles (``backend``/``system``/``vehicle_names``, built by
+tps_sim_bridge.sil.world_build), per vehicle the emulated ArduCopter (MAVLink on TCP
+``mavlink.tcp_host:mavlink.tcp_port`` + 10 i, optional UDP out for one vehicle) and
+simulated mocap of every body, stepped at ``physics_rate_hz`` by
+``tps_sim_bridge.sil.plant.SilPlant``.
 Publishes (names relative to the node namespace unless absolute):
 
 * ``/clock`` rosgraph_msgs/Clock every 1/``clock_rate_hz`` of sim time (best effort, keep last 1);
@@ -27,16 +29,12 @@ from typing import List, Optional
 
 import numpy as np
 
-from tps_control.geometry import rot_to_quat, rot_z
+from tps_control.geometry import rot_to_quat
 from tps_shell import cdr, stamps
 from tps_shell.params import ConfigError
 from tps_shell.runtime import EXIT_BAD_PARAMETER, EXIT_OK, run_node  # noqa: F401
-from tps_sim_bridge.autopilot.copter import PARAM_SPECS, Copter, CopterConfig
-from tps_sim_bridge.autopilot.inner_loops import AttitudeRateController, InnerLoopParams, ThrustMap
-from tps_sim_bridge.autopilot.pos_control import PosControlParams
-from tps_sim_bridge.autopilot.telemetry import DEFAULT_RATES_HZ, Telemetry
+from tps_sim_bridge.autopilot.mavlink_link import wait_any
 from tps_sim_bridge.sil import plant_params
-from tps_sim_bridge.sil.simulated_mocap import MocapConfig, SimulatedMocap
 
 NODE_NAME = 'sil_plant'
 _ZERO36 = (0.0,) * 36
@@ -72,87 +70,11 @@ def make_node_class():
                                for body in self.plant.mocap.bodies}
             self._truth_subs = {}
             self._next_clock = self.plant.t
-            self._events_seen = 0
+            self._events_seen = [0] * len(self.plant.vehicles)
 
         def _build_plant(self):
-            from tps_sim_bridge.plant.backends import make_backend
-            from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
-            from tps_sim_bridge.plant.realism import (BatteryParams, RealismParams, RotorDragParams,
-                                                      VehicleRealism, Wind)
-            from tps_sim_bridge.sil.plant import BatteryModel, SilPlant
-            p = self.p
-            name = p['vehicle_name']
-            pos0 = np.array(p['vehicle.initial_position'], float)
-            prm = QuadrotorPlantParams(mass=p['vehicle.mass'], inertia=np.array(p['vehicle.inertia']),
-                                       thrust_max=p['vehicle.thrust_max'],
-                                       torque_max=np.array(p['vehicle.torque_max']))
-            kwargs = dict(params=prm, state=QuadrotorState(p=pos0, R=rot_z(p['vehicle.initial_yaw'])),
-                          vehicle_name=name, ground_z=0.0)
-            if p['system'] == 'slung_load':
-                kwargs.update(load_mass=p['load.mass'], cable_length=p['load.cable_length'],
-                              load_position=pos0 + np.array(p['load.initial_offset'], float))
-            try:
-                backend = make_backend(p['backend'], p['system'], **kwargs)
-            except (ValueError, TypeError) as e:
-                raise ConfigError('backend', str(e)) from None
-            backend.t = p['initial_time_s']  # start the sim clock there
-            wind = drag = None
-            if p['realism.wind_drag'] > 0.0 or any(p['realism.wind_mean']):
-                wind = Wind(mean=tuple(p['realism.wind_mean']),
-                            drag={name: p['realism.wind_drag']} if p['realism.wind_drag'] > 0.0 else {})
-            if any(p['realism.rotor_drag']):
-                drag = RotorDragParams(tuple(p['realism.rotor_drag']), p['vehicle.mass'])
-            try:
-                pack = BatteryParams(capacity_ah=p['battery.capacity_mah'] / 1000.0) if p['realism.battery_sag'] else None
-                backend = VehicleRealism(backend, RealismParams(
-                    motor_time_constant=p['realism.motor_time_constant'], battery=pack,
-                    thrust_disturbance=p['realism.thrust_disturbance'], wind=wind, rotor_drag=drag,
-                    pushes=p['realism.pushes']))
-            except ValueError as e:
-                raise ConfigError('realism', str(e)) from None
-            ap_params = {k: p[f'ardupilot.{k}'] for k in PARAM_SPECS}
-            copter = Copter(CopterConfig(sysid=p['mavlink.sysid'], compid=p['mavlink.compid'],
-                                         require_external_nav=p['mavlink.require_external_nav'],
-                                         ext_nav_timeout_s=p['mavlink.ext_nav_timeout_s']),
-                            ap_params, PosControlParams(angle_max=math.radians(ap_params['ANGLE_MAX'] / 100.0),
-                                                        speed_up=ap_params['WPNAV_SPEED_UP'] / 100.0,
-                                                        speed_down=ap_params['WPNAV_SPEED_DN'] / 100.0))
-            try:
-                inner = AttitudeRateController(InnerLoopParams(
-                    inertia=np.array(p['vehicle.inertia']), torque_max=np.array(p['vehicle.torque_max']),
-                    ang_p=np.array(p['inner.ang_p']), rate_p=np.array(p['inner.rate_p']),
-                    rate_i=np.array(p['inner.rate_i']), rate_d=np.array(p['inner.rate_d']),
-                    rate_imax=p['inner.rate_imax'], rate_max=np.array(p['inner.rate_max']),
-                    attitude_model=p['inner.attitude_model'], k_theta_bar=p['inner.k_theta_bar']))
-            except ValueError as e:
-                raise ConfigError('inner', str(e)) from None
-            bodies = list(backend.body_poses())
-            mocap = SimulatedMocap(MocapConfig(
-                rate_hz=p['mocap.rate_hz'], latency_s=p['mocap.latency_s'], jitter_s=p['mocap.jitter_s'],
-                position_noise_m=p['mocap.position_noise_m'], attitude_noise_rad=p['mocap.attitude_noise_rad'],
-                dropout_prob=p['mocap.dropout_prob'], occlusions=p['mocap.occlusions'], seed=p['seed']),
-                bodies, t0=backend.t)
-            telemetry = Telemetry({k: p[f'telemetry.{k}_hz'] for k in DEFAULT_RATES_HZ})
-            from tps_sim_bridge.autopilot.mavlink_link import MavlinkLink
-            try:
-                link = MavlinkLink(p['mavlink.tcp_host'], p['mavlink.tcp_port'], p['mavlink.udp_out'],
-                                   p['mavlink.sysid'], p['mavlink.compid'])
-            except ValueError as e:
-                raise ConfigError('mavlink.udp_out', str(e)) from None
-            lockstep = None
-            if p['lock_step.enabled']:
-                from tps_sim_bridge.sil.lockstep import LockStep, LockStepConfig
-                if p['lock_step.delay_s'] < p['mocap.latency_s'] + 3 * p['mocap.jitter_s']:
-                    raise ConfigError('lock_step.delay_s', f"{p['lock_step.delay_s']} s is shorter "
-                                       f"than the mocap latency (mocap.latency_s {p['mocap.latency_s']} s "
-                                       f"+ 3 x mocap.jitter_s): no setpoint could be on time")
-                lockstep = LockStep(LockStepConfig(p['lock_step.delay_s'], p['lock_step.lead_s'],
-                                                   p['lock_step.timeout_s']))
-            return SilPlant(backend, copter, inner, ThrustMap(p['vehicle.thrust_max'], p['vehicle.thrust_expo']),
-                            mocap, telemetry, link, p['physics_rate_hz'], p['autopilot_rate_hz'],
-                            weight_n=p['vehicle.mass'] * 9.81,
-                            battery=BatteryModel(p['battery.voltage_v'], p['battery.capacity_mah'],
-                                                 p['battery.hover_current_a']), lockstep=lockstep)
+            from tps_sim_bridge.sil.world_build import build_plant
+            return build_plant(self.p)
 
         # -- publishing -------------------------------------------------------------
         @staticmethod
@@ -180,11 +102,13 @@ def make_node_class():
             if t >= self._next_clock - 1e-9:
                 self.clock_pub.publish(cdr.encode_clock(*self._sec_ns(t)))
                 self._next_clock += 1.0 / self.p['clock_rate_hz']
-            ev = self.plant.copter.events
-            if len(ev) > self._events_seen:
-                for e in ev[self._events_seen:]:
-                    self.get_logger().warning(f'autopilot: {e}')
-                self._events_seen = len(ev)
+            several = len(self.plant.vehicles) > 1
+            for i, v in enumerate(self.plant.vehicles):
+                ev = v.copter.events
+                if len(ev) > self._events_seen[i]:
+                    for e in ev[self._events_seen[i]:]:
+                        self.get_logger().warning(f'autopilot {v.name}: {e}' if several else f'autopilot: {e}')
+                    self._events_seen[i] = len(ev)
 
         def _truth_wanted(self, body, pub) -> bool:
             """Whether the body's ground-truth topic has a subscriber (asked once a second)."""
@@ -203,9 +127,11 @@ def _run(node, executor, signals) -> int:
     a wait paces on from there (no catching up: a burst of frames would overrun best-effort
     readers). ROS callbacks run in the pacing waits and every 20 ms."""
     plant, rtf = node.plant, node.p['real_time_factor']
-    ls = plant.lockstep
-    print(f'{NODE_NAME}: MAVLink TCP {node.p["mavlink.tcp_host"]}:{plant.link.tcp_port} '
-          f'backend={node.p["backend"]}/{node.p["system"]} bodies={plant.mocap.bodies} '
+    ls = plant.vehicles[0].lockstep      # every vehicle has one, or none does
+    ports = ', '.join(f'{v.name} {v.link.tcp_port}' for v in plant.vehicles)
+    print(f'{NODE_NAME}: MAVLink TCP {node.p["mavlink.tcp_host"]}:{plant.vehicles[0].link.tcp_port} '
+          + (f'(vehicles: {ports}) ' if len(plant.vehicles) > 1 else '')
+          + f'backend={node.p["backend"]}/{node.p["system"]} bodies={plant.mocap.bodies} '
           f'physics={node.p["physics_rate_hz"]} Hz rtf={rtf}'
           + (f' lock-step delay {ls.cfg.delay_s} s' if ls else ''), flush=True)
     wall0, sim0 = time.monotonic(), plant.t
@@ -229,15 +155,18 @@ def _run(node, executor, signals) -> int:
                 executor.spin_once(timeout_sec=0.0)
                 next_spin = now + 0.02
     finally:
-        plant.link.close()
+        for v in plant.vehicles:
+            v.link.close()
     achieved = (plant.t - sim0) / max(time.monotonic() - wall0, 1e-9)
-    lat = sorted(plant.chain_latency_s)
+    lat = sorted(x for v in plant.vehicles for x in v.chain_latency_s)
     if lat:
         print(f'{NODE_NAME}: setpoint latency (sample out -> setpoint in, wall): '
               f'median {1e3 * lat[len(lat) // 2]:.2f} ms, p99 {1e3 * lat[int(0.99 * (len(lat) - 1))]:.2f} ms, '
               f'max {1e3 * lat[-1]:.2f} ms, n {len(lat)}', flush=True)
     print(f'{NODE_NAME}: stopped at sim t={plant.t:.3f} s, achieved real-time factor {achieved:.3f}'
-          + (f', lock-step {ls.counts}' if ls else ''), flush=True)
+          + (''.join(f', lock-step{" " + v.name if len(plant.vehicles) > 1 else ""} {v.lockstep.counts}'
+                     for v in plant.vehicles if v.lockstep)),
+          flush=True)
     return EXIT_OK
 
 
@@ -252,21 +181,24 @@ def _wait_for_chain(node, executor, signals) -> None:
     """Lock-step: the chain has not answered the oldest expected frame; read the link until
     it does, or give up after lock_step.timeout_s (counted, logged)."""
     plant = node.plant
-    deadline = time.monotonic() + plant.lockstep.cfg.timeout_s
+    deadline = time.monotonic() + plant.vehicles[0].lockstep.cfg.timeout_s
     next_spin = time.monotonic() + 0.02
     while plant.t + plant.dt > plant.lock_limit() + 1e-9 and signals.count == 0:
         now = time.monotonic()
         if now >= deadline:
-            ls = plant.lockstep
-            waited = ls.pending[0] if ls.pending else math.nan
-            ls.give_up()
-            node.get_logger().warning(
-                f'lock-step: no answer for the frame of {waited:.3f} s within {ls.cfg.timeout_s} s '
-                f'(wall), at sim t={plant.t:.3f} s (last setpoint for {ls.last_setpoint:.3f} s, '
-                f'last navigation {ls.last_navigation:.3f} s); free-running until the chain '
-                f'answers again ({ls.counts["timeouts"]} timeouts)')
+            for v in plant.vehicles:     # the ones holding the plant back
+                ls = v.lockstep
+                if plant.t + plant.dt <= ls.limit() + 1e-9:
+                    continue
+                waited = ls.pending[0] if ls.pending else math.nan
+                ls.give_up()
+                node.get_logger().warning(
+                    f'lock-step{" " + v.name if len(plant.vehicles) > 1 else ""}: no answer for the frame of {waited:.3f} s within {ls.cfg.timeout_s} s '
+                    f'(wall), at sim t={plant.t:.3f} s (last setpoint for {ls.last_setpoint:.3f} s, '
+                    f'last navigation {ls.last_navigation:.3f} s); free-running until the chain '
+                    f'answers again ({ls.counts["timeouts"]} timeouts)')
             return
-        plant.link.wait(min(deadline, next_spin) - now)
+        wait_any([v.link for v in plant.vehicles], min(deadline, next_spin) - now)
         plant.receive(plant.t)
         if time.monotonic() >= next_spin:
             executor.spin_once(timeout_sec=0.0)

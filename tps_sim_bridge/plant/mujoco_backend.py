@@ -43,7 +43,7 @@ from tps_sim_bridge.plant.backends import RigidBodyState
 from tps_sim_bridge.plant.mujoco_models import LOAD_RADIUS, cable_name, world_xml
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
 from tps_sim_bridge.plant.quadrotor_load import default_load_position
-from tps_sim_bridge.plant.two_quad_load import hanging_load_position
+from tps_sim_bridge.plant.two_quad_load import default_two_load_position
 
 _E3 = np.array((0.0, 0.0, 1.0))
 LOAD = "load"
@@ -430,7 +430,7 @@ class MujocoTwoQuadLoad(MujocoWorld):
         if len(params) != 2 or len(states) != 2 or len(vehicle_names) != 2 or len(cable_lengths) != 2:
             raise ValueError("two_quad_load needs two params, two states, two vehicle names and two cable lengths")
         if load_position is None:
-            load_position = hanging_load_position(states[0].p, states[1].p, *cable_lengths)
+            load_position = default_two_load_position(states[0].p, states[1].p, *cable_lengths, kw.get("ground_z", 0.0))
         super().__init__([(n, prm, s, "free") for n, prm, s in zip(vehicle_names, params, states)],
                          [(load_name, load_mass, load_position, load_velocity,
                            list(zip(vehicle_names, cable_lengths)))], **kw)

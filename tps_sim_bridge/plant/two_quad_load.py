@@ -55,6 +55,20 @@ def hanging_load_position(P1, P2, L1: float, L2: float) -> np.ndarray:
     return P1 + a * e + math.sqrt(L1 * L1 - a * a) * down / np.linalg.norm(down)
 
 
+def default_two_load_position(P1, P2, L1: float, L2: float, ground_z: float) -> np.ndarray:
+    """Hanging (:func:`hanging_load_position`) if that is above the ground, else on the ground
+    midway between the vehicles (they start on the ground beside it)."""
+    try:
+        p = hanging_load_position(P1, P2, L1, L2)
+        if p[2] >= ground_z:
+            return p
+    except ValueError:
+        pass
+    mid = 0.5 * (np.asarray(P1, float) + np.asarray(P2, float))
+    mid[2] = ground_z
+    return mid
+
+
 def equilibrium(P1, P2, p, M: tuple[float, float], m: float, g: float = 9.81):
     """Statics of the hanging system: (tensions (Tc_1, Tc_2) N, thrust vectors T_i R_i e3 N):
     sum_i Tc_i n_i = m g e3 on the load, T_i R_i e3 = M_i g e3 + Tc_i n_i on vehicle i."""
@@ -136,7 +150,7 @@ class TwoQuadLoadModel:
         self.R = [s.R.copy() for s in states]
         self.omega = [finite_vector("state.omega", s.omega).copy() for s in states]
         if load_position is None:
-            load_position = hanging_load_position(self.P[0], self.P[1], *self.L)
+            load_position = default_two_load_position(self.P[0], self.P[1], *self.L, self.ground_z)
         self.p = finite_vector("load_position", load_position).copy()
         self.v = finite_vector("load_velocity", load_velocity).copy()
         for i in range(2):

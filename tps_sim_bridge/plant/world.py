@@ -185,6 +185,11 @@ class World:
     def vehicle(self, i: int) -> RigidBodyState:
         return self.slots[i].vehicle()
 
+    def bodies_of(self, i: int) -> list[str]:
+        """Vehicle i's bodies: itself and its member's loads (a shared load is in both)."""
+        m = self.slots[i].member
+        return [b for b in m.body_poses() if b == self.vehicle_names[i] or b not in m.vehicle_names]
+
     def body_poses(self) -> dict:
         poses = {}
         for m in self.members:
@@ -236,8 +241,8 @@ def _model_member(e: Entry, lone: bool, ground_z: float):
 
 
 def _mujoco_world(entries, lone: bool, ground_z: float, **kw):
-    from tps_sim_bridge.plant.mujoco_backend import MujocoWorld, slung_load_spec
-    from tps_sim_bridge.plant.two_quad_load import hanging_load_position
+    from tps_sim_bridge.plant.mujoco_backend import LOAD_RADIUS, MujocoWorld, slung_load_spec
+    from tps_sim_bridge.plant.two_quad_load import default_two_load_position
     vehicles, loads = [], []
     plane_z = ground_z - kw.get("gear_height", 0.1)
     for e in entries:
@@ -249,7 +254,10 @@ def _mujoco_world(entries, lone: bool, ground_z: float, **kw):
             ld = dict(load_mass=0.3, cable_lengths=(1.0, 1.0), load_position=None, load_velocity=(0.0, 0.0, 0.0)) | e.load
             p = ld["load_position"]
             if p is None:
-                p = hanging_load_position(e.states[0].p, e.states[1].p, *ld["cable_lengths"])
+                p = default_two_load_position(e.states[0].p, e.states[1].p, *ld["cable_lengths"], ground_z)
+            p = np.array(p, float)
+            if p[2] == ground_z:      # on the model's ground: resting on MuJoCo's plane
+                p[2] = plane_z + LOAD_RADIUS
             loads.append((_load_name(e, lone), ld["load_mass"], p, ld["load_velocity"],
                           list(zip(e.names, ld["cable_lengths"]))))
     return MujocoWorld(vehicles, loads, ground_z=ground_z, **kw)

@@ -1,9 +1,13 @@
-"""One SIL vehicle without ROS: physics backend + emulated autopilot + simulated mocap.
+"""The SIL world without ROS: physics (tps_sim_bridge.plant.world) + one emulated autopilot
+per vehicle (``SilVehicle``) + simulated mocap of every body.
 
 ``SilPlant.step()`` advances one fixed physics step (ZOH inputs). Every
 physics_rate/autopilot_rate steps -- fixed sim-time instants, so the loop is deterministic
-given the MAVLink input it is fed -- it reads the MAVLink link, runs the Copter state
-machine and the inner loops, and sends acks and telemetry. Mocap frames are captured at
+given the MAVLink input it is fed -- each vehicle reads its own MAVLink link, runs its
+Copter state machine and inner loops, and sends acks and telemetry; then every vehicle's
+inputs go through its realism chain into the world, which steps all of them together.
+A plant of one vehicle (``SilPlant.single``) is the N = 1 case of the same loop, and
+answers for that vehicle (``plant.copter`` is ``plant.vehicles[0].copter``). Mocap frames are captured at
 their rate from the backend's body poses. The node (tps_sim_bridge.nodes.sil_plant) only publishes
 what this returns and paces it against the wall clock -- or, with a ``lockstep``
 (tps_sim_bridge.sil.lockstep), waits while :meth:`SilPlant.lock_limit` says the chain has not
@@ -56,24 +60,22 @@ class TruthSample:
     omega: np.ndarray | None
 
 
-class SilPlant:
+class SilVehicle:
+    """One vehicle's autopilot side: the emulated Copter, its inner loops and thrust map, its
+    telemetry and MAVLink link, its lock-step; ``backend``: its slot of the world (through
+    its realism chain), whose ``step`` stages the inputs for the world's step."""
+
     def __init__(self, backend, copter: Copter, inner: AttitudeRateController, thrust_map: ThrustMap,
-                 mocap: SimulatedMocap, telemetry: Telemetry | None = None, link=None,
-                 physics_rate_hz: int = 1200, autopilot_rate_hz: int = 400, weight_n: float = 14.15,
+                 telemetry: Telemetry | None = None, link=None, weight_n: float = 14.15,
                  battery: BatteryModel | None = None, lockstep: LockStep | None = None,
-                 wall_clock=time.monotonic):
-        if physics_rate_hz % autopilot_rate_hz:
-            raise ValueError(f"autopilot_rate_hz {autopilot_rate_hz} must divide physics_rate_hz {physics_rate_hz}")
+                 wall_clock=time.monotonic, bodies=None):
         self.backend, self.copter, self.inner, self.thrust_map = backend, copter, inner, thrust_map
-        self.mocap, self.telemetry, self.link = mocap, telemetry or Telemetry(), link
-        self.dt = 1.0 / physics_rate_hz
-        self.every = physics_rate_hz // autopilot_rate_hz
-        self.dt_ap = self.every * self.dt
+        self.telemetry, self.link = telemetry or Telemetry(), link
+        self.name = backend.vehicle_name
+        self.bodies = tuple(bodies) if bodies is not None else (self.name,)
         self.weight_n = weight_n
         self.battery = battery or BatteryModel()
         self.consumed_mah = 0.0
-        self.n = 0
-        self.t0 = backend.t
         self.thrust = 0.0
         self.torque = np.zeros(3)
         self.demand = None
@@ -84,10 +86,7 @@ class SilPlant:
         self._out_wall: dict = {}  # ms tag of a vehicle sample -> wall time it was handed out
         self.chain_latency_s: deque = deque(maxlen=100_000)   # sample out -> its setpoint in
         self._seq = 0
-
-    @property
-    def t(self) -> float:
-        return self.t0 + self.n * self.dt   # exact multiples: no drift from summing dt
+        self.dt_ap = None
 
     def truth(self) -> VehicleTruth:
         s = self.backend.vehicle()
@@ -139,12 +138,12 @@ class SilPlant:
         """The sim time the plant may step to before the chain answers (inf: free)."""
         return math.inf if self.lockstep is None else self.lockstep.limit()
 
-    def _autopilot_tick(self, t: float) -> None:
+    def autopilot_tick(self, t: float, dt_ap: float) -> None:
         cop = self.copter
         self.receive(t)
         while self._held and self._held[0][0] <= t + 1e-9:
             cop.handle(heapq.heappop(self._held)[2], t)
-        d = self.demand = cop.update(t, self.dt_ap, self.truth())
+        d = self.demand = cop.update(t, dt_ap, self.truth())
         est = cop.estimate
         if d.kind in ("off", "idle"):
             self.inner.reset()
@@ -155,7 +154,7 @@ class SilPlant:
                 throttle = angle_boost(throttle, float(est.R[2, 2]), d.boost_cos_target)
             throttle = min(max(throttle, 0.0), 1.0)
             self.thrust = self.thrust_map.force(throttle, float(cop.params["MOT_THST_EXPO"]))
-            self.torque = self.inner.update(self.dt_ap, est.R, est.omega, R_d=d.R_d, omega_d=d.omega_d,
+            self.torque = self.inner.update(dt_ap, est.R, est.omega, R_d=d.R_d, omega_d=d.omega_d,
                                             integrate=not est.on_ground)
         self._send_outbox(t)
         for name in self.telemetry.due(t):
@@ -182,48 +181,124 @@ class SilPlant:
         if self.link is not None:
             self.link.send(name, fields)
 
-    def step(self) -> tuple[list, list[TruthSample]]:
-        """One physics step; returns (mocap samples now due, ground-truth samples captured)."""
-        if self.n % self.every == 0:
-            self._autopilot_tick(self.t)
-        self.backend.step(self.dt, self.thrust, self.torque)
-        self.consumed_mah += self.battery_state()[1] * self.dt / 3.6
-        self.n += 1
-        t = self.t
-        truths = []
-        if t >= self.mocap.next_capture_time() - 0.5 * self.dt:
-            poses = self.backend.body_poses()
-            self.mocap.capture(t, poses)
-            veh = self.backend.vehicle()
-            for body, (p, R) in poses.items():
-                is_vehicle = body == getattr(self.backend, "vehicle_name", body)
-                truths.append(TruthSample(t, body, p, R, veh.v if is_vehicle else None,
-                                          veh.omega if is_vehicle else None))
-        due = self.mocap.due(t)
-        if due:
-            wall, name = self.wall_clock(), getattr(self.backend, "vehicle_name", None)
-            for s in due:
-                if s.body == name:
-                    self._out_wall[int(math.floor(s.stamp * 1000.0 + 0.5)) & 0xFFFFFFFF] = wall
-                    if self.lockstep is not None:
-                        self.lockstep.sample_out(s.stamp)
-            if len(self._out_wall) > 400:        # answered ones are popped; drop the unanswered
-                for k in list(self._out_wall)[:200]:
-                    del self._out_wall[k]
-            if self.lockstep is not None:
-                self._expect(due)
-        return due, truths
-
-    def _expect(self, samples) -> None:
-        """Tell the lock-step about frames that went out whole (every body of one capture,
-        which may be delivered over a few steps): those the controller answers (it evaluates
-        complete frames). A frame missing a body (a dropout) is expected never."""
-        n = len(self.mocap.bodies)
+    def samples_out(self, samples, wall: float) -> None:
+        """Mocap samples handed out now: the vehicle's own start its latency clock; under
+        lock-step, frames that went out whole (every body of the vehicle's one capture, which
+        may be delivered over a few steps) are the ones its controller answers. A frame
+        missing a body (a dropout) is expected never."""
         for s in samples:
+            if s.body == self.name:
+                self._out_wall[int(math.floor(s.stamp * 1000.0 + 0.5)) & 0xFFFFFFFF] = wall
+                if self.lockstep is not None:
+                    self.lockstep.sample_out(s.stamp)
+        if len(self._out_wall) > 400:        # answered ones are popped; drop the unanswered
+            for k in list(self._out_wall)[:200]:
+                del self._out_wall[k]
+        if self.lockstep is None:
+            return
+        n = len(self.bodies)
+        for s in samples:
+            if s.body not in self.bodies:
+                continue
             got = self._partial.setdefault(s.stamp, set())
             got.add(s.body)
             if len(got) == n:
                 del self._partial[s.stamp]
                 self.lockstep.published(s.stamp)
-        for stamp in [st for st in self._partial if st < self.t - 1.0]:
-            del self._partial[stamp]
+        if samples:
+            for stamp in [st for st in self._partial if st < samples[-1].stamp - 1.0]:
+                del self._partial[stamp]
+
+
+class SilPlant:
+    """The world and its vehicles, stepped at physics_rate_hz; autopilots at autopilot_rate_hz."""
+
+    def __init__(self, world, vehicles: list[SilVehicle], mocap: SimulatedMocap,
+                 physics_rate_hz: int = 1200, autopilot_rate_hz: int = 400, wall_clock=time.monotonic):
+        if physics_rate_hz % autopilot_rate_hz:
+            raise ValueError(f"autopilot_rate_hz {autopilot_rate_hz} must divide physics_rate_hz {physics_rate_hz}")
+        if [v.name for v in vehicles] != list(world.vehicle_names):
+            raise ValueError(f"one SilVehicle per world vehicle, in order: {world.vehicle_names}")
+        self.world, self.vehicles, self.mocap = world, list(vehicles), mocap
+        self.dt = 1.0 / physics_rate_hz
+        self.every = physics_rate_hz // autopilot_rate_hz
+        self.dt_ap = self.every * self.dt
+        self.n = 0
+        self.t0 = world.t
+        self.wall_clock = wall_clock
+        self._by_body = {v.name: v for v in self.vehicles}
+
+    @classmethod
+    def single(cls, backend, copter: Copter, inner: AttitudeRateController, thrust_map: ThrustMap,
+               mocap: SimulatedMocap, telemetry: Telemetry | None = None, link=None,
+               physics_rate_hz: int = 1200, autopilot_rate_hz: int = 400, weight_n: float = 14.15,
+               battery: BatteryModel | None = None, lockstep: LockStep | None = None,
+               realism=None, wall_clock=time.monotonic) -> "SilPlant":
+        """A plant of one vehicle on a single-vehicle backend (realism: RealismParams or None)."""
+        from tps_sim_bridge.plant.world import World
+        world = World([backend])
+        return cls(world, [vehicle_of(world, 0, copter, inner, thrust_map, telemetry, link, weight_n, battery,
+                                      lockstep, realism, wall_clock)],
+                   mocap, physics_rate_hz, autopilot_rate_hz, wall_clock)
+
+    def __getattr__(self, name):
+        """A plant of one vehicle answers for it (``plant.copter``, ``plant.link``, ...)."""
+        vehicles = self.__dict__.get("vehicles")
+        if vehicles is not None and len(vehicles) == 1 and not name.startswith("__"):
+            return getattr(vehicles[0], name)
+        raise AttributeError(name)
+
+    @property
+    def t(self) -> float:
+        return self.t0 + self.n * self.dt   # exact multiples: no drift from summing dt
+
+    def lock_limit(self) -> float:
+        """The sim time the plant may step to before every vehicle's chain answers."""
+        return min((v.lock_limit() for v in self.vehicles), default=math.inf)
+
+    def receive(self, t: float) -> None:
+        for v in self.vehicles:
+            v.receive(t)
+
+    def step(self) -> tuple[list, list[TruthSample]]:
+        """One physics step; returns (mocap samples now due, ground-truth samples captured)."""
+        if self.n % self.every == 0:
+            t = self.t
+            for v in self.vehicles:
+                v.autopilot_tick(t, self.dt_ap)
+        for v in self.vehicles:                # through each realism chain, staged in the world
+            v.backend.step(self.dt, v.thrust, v.torque)
+        self.world.advance(self.dt)
+        for v in self.vehicles:
+            v.consumed_mah += v.battery_state()[1] * self.dt / 3.6
+        self.n += 1
+        t = self.t
+        truths = []
+        if t >= self.mocap.next_capture_time() - 0.5 * self.dt:
+            poses = self.world.body_poses()
+            self.mocap.capture(t, poses)
+            for body, (p, R) in poses.items():
+                v = self._by_body.get(body)
+                s = v.backend.vehicle() if v is not None else None
+                truths.append(TruthSample(t, body, p, R, s.v if s else None, s.omega if s else None))
+        due = self.mocap.due(t)
+        if due:
+            wall = self.wall_clock()
+            for v in self.vehicles:
+                v.samples_out(due, wall)
+        return due, truths
+
+
+def vehicle_of(world, index: int, copter: Copter, inner: AttitudeRateController, thrust_map: ThrustMap,
+               telemetry: Telemetry | None = None, link=None, weight_n: float = 14.15,
+               battery: BatteryModel | None = None, lockstep: LockStep | None = None, realism=None,
+               wall_clock=time.monotonic) -> SilVehicle:
+    """The SilVehicle of world vehicle ``index``: its slot, through VehicleRealism(realism)
+    when given; its bodies for lock-step are the slot's member's (vehicle + its load)."""
+    slot = world.slots[index]
+    backend = slot
+    if realism is not None:
+        from tps_sim_bridge.plant.realism import VehicleRealism
+        backend = VehicleRealism(slot, realism)
+    return SilVehicle(backend, copter, inner, thrust_map, telemetry, link, weight_n, battery, lockstep,
+                      wall_clock, bodies=world.bodies_of(index))

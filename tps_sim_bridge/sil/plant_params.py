@@ -13,6 +13,7 @@ from tps_sim_bridge.autopilot.copter import PARAM_SPECS
 from tps_sim_bridge.autopilot.inner_loops import ATTITUDE_MODELS
 from tps_sim_bridge.autopilot.telemetry import DEFAULT_RATES_HZ
 from tps_sim_bridge.plant.realism import parse_push
+from tps_sim_bridge.plant.world import KINDS, VEHICLES_PER_KIND
 from tps_sim_bridge.sil.simulated_mocap import parse_occlusion
 
 SPECS = (
@@ -78,7 +79,9 @@ SPECS = (
     ParamSpec('mavlink.compid', INT, 'MAVLink component id', 1, 1, 255),
     ParamSpec('backend', STRING, "physics engine: 'model' (thesis models) or another registered "
               'backend', 'model'),
-    ParamSpec('system', STRING, "vehicle system of the backend, e.g. 'quadrotor'", 'quadrotor'),
+    ParamSpec('system', STRING, "vehicle kind of every vehicle: 'quadrotor', 'slung_load', "
+              "'attitude_stand' (on a ball joint at its centre of mass) or 'two_quad_load' (vehicles "
+              "in pairs on one load; load.* for both cables)", 'quadrotor', choices=KINDS),
     ParamSpec('vehicle_name', STRING, 'name of the vehicle body (mocap/ground-truth topics)',
               'uav1'),
     ParamSpec('world_frame_id', STRING, 'frame of poses and odometry (world ENU)', 'world'),
@@ -121,6 +124,14 @@ SPECS = (
               '(0.14, 0.14, 0.05); 0 = none', [0.0, 0.0, 0.0], length=3),
     ParamSpec('mocap.occlusions', STRING_ARRAY, "occlusion windows 'body t_start t_end' (sim s; "
               "body '*' = all)", []),
+    ParamSpec('vehicle_names', STRING_ARRAY, 'the vehicles of the world, several in one plant '
+              '([] = the one vehicle_name). Vehicle i listens on mavlink.tcp_port + 10 i (0: a free '
+              'port each) with system id mavlink.sysid + i, as ArduPilot SITL -I i does; a load is '
+              "'load' when the world holds one, else '<vehicle>_load'", []),
+    ParamSpec('mavlink.udp_outs', STRING_ARRAY, "per vehicle of vehicle_names, its 'host:port' "
+              "ground-station UDP link (the SITL runner gives each vehicle's bridge one); [] = none", []),
+    ParamSpec('vehicle.initial_positions', DOUBLE_ARRAY, 'initial positions, x y z per vehicle '
+              'of vehicle_names (m, ENU); required with several vehicles', []),
     ParamSpec('realism.pushes', STRING_ARRAY, "impulses 't body ix iy iz' (sim s, body name, N s "
               "world ENU)", []),
 )
@@ -147,6 +158,28 @@ def check(p: dict) -> dict:
             raise ConfigError(name, "must contain '{body}'")
     if not p['vehicle_name'] or '/' in p['vehicle_name']:
         raise ConfigError('vehicle_name', f"{p['vehicle_name']!r} must be a non-empty name")
+    names = list(p['vehicle_names']) or [p['vehicle_name']]
+    if len(set(names)) != len(names) or any(not n or '/' in n for n in names):
+        raise ConfigError('vehicle_names', f'{names} must be distinct non-empty names')
+    per = VEHICLES_PER_KIND[p['system']]
+    if len(names) % per:
+        raise ConfigError('vehicle_names', f"system {p['system']} takes vehicles in groups of {per}, got {len(names)}")
+    if len(names) > 1 and p['mavlink.udp_out']:
+        raise ConfigError('mavlink.udp_out', 'one UDP ground-station link is for one vehicle; with '
+                          'several, give mavlink.udp_outs (one per vehicle) or connect to their TCP ports')
+    outs = list(p['mavlink.udp_outs'])
+    if outs and (len(outs) != len(names) or p['mavlink.udp_out']):
+        raise ConfigError('mavlink.udp_outs', f"{len(outs)} links for {len(names)} vehicles"
+                          + (" (and mavlink.udp_out is set too)" if p['mavlink.udp_out'] else ''))
+    p['mavlink.udp_outs'] = outs or [p['mavlink.udp_out']] + [''] * (len(names) - 1)
+    pos = list(p['vehicle.initial_positions'])
+    if len(names) == 1 and not pos:
+        pos = list(p['vehicle.initial_position'])
+    if len(pos) != 3 * len(names):
+        raise ConfigError('vehicle.initial_positions', f'{len(pos)} numbers for {len(names)} vehicles '
+                          f'(x y z each, m ENU)')
+    p['vehicle_names'] = names
+    p['vehicle.initial_positions'] = [pos[3 * i:3 * i + 3] for i in range(len(names))]
     try:
         p['mocap.occlusions'] = tuple(parse_occlusion(s) for s in p['mocap.occlusions'] if s.strip())
     except ValueError as e:

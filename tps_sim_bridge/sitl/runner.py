@@ -40,7 +40,8 @@ from tps_sim_bridge.sitl import mission as mission_mod
 from tps_sim_bridge.sitl import processes, results
 from tps_shell.runtime import make_executor
 
-from tps_sim_bridge.sitl.scenario import ComposedSpec, ScenarioError, build_nodes, config_root, load, plant_names
+from tps_sim_bridge.sitl.scenario import (ComposedSpec, ScenarioError, build_nodes, config_root, link_names, load,
+                                          plant_names)
 
 EXIT_PASS, EXIT_FAIL, EXIT_BAD, EXIT_NODE_DIED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 MARKER = '.tps_sitl_run'
@@ -99,7 +100,7 @@ class _Signals:
             raise KeyboardInterrupt
 
 
-def make_runner_node(ctx, vehicle: str):
+def make_runner_node(ctx, vehicle: str, node_name: str = 'tps_sitl'):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
@@ -114,7 +115,7 @@ def make_runner_node(ctx, vehicle: str):
 
     class Runner:
         def __init__(self):
-            self.node = rclpy.create_node('tps_sitl', context=ctx)
+            self.node = rclpy.create_node(node_name, context=ctx)
             self.t = None
             self.obs = mission_mod.Observation(t=0.0)
             self.failsafe = []
@@ -205,57 +206,80 @@ class Progress:
         self.stream.write(('\r' + line.ljust(110)) if self.tty else line + '\n')
         self.stream.flush()
 
-    def end(self):
-        if self.tty:
-            self.stream.write('\n')
-            self.stream.flush()
 
-
-def _fly(scn, sup, runner, ex, sig, wall0, mis, progress):
-    """The mission loop; returns (exit code or None, death message)."""
+def _fly(scn, sup, flights, ex, sig, wall0):
+    """The mission loop over every vehicle's (runner, mission, progress); returns (exit code
+    or None, death message)."""
     last_t, last_change = None, time.monotonic()
-    while not mis.finished:
+    missions = [mis for _, mis, _ in flights]
+    clock = flights[0][0]          # every runner hears the one /clock
+
+    def abort(t, why):
+        for mis in missions:
+            mis.abort(t, why)
+
+    while not all(mis.finished for mis in missions):
         ex.spin_once(timeout_sec=0.01)
         now = time.monotonic()
-        t = runner.t
+        t = clock.t
         if sig.count:
-            mis.abort(t or 0.0, 'interrupted')
+            abort(t or 0.0, 'interrupted')
             return EXIT_INTERRUPTED, ''
         dead = sup.dead()
         if dead:
             c = dead[0]
             msg = (f'node {c.name} (pid {c.pid}) died with exit code {c.popen.returncode}; '
                    f'its last log lines ({c.log_path}):\n{c.tail(20)}')
-            mis.abort(t or 0.0, f'node {c.name} died (exit {c.popen.returncode})')
+            abort(t or 0.0, f'node {c.name} died (exit {c.popen.returncode})')
             return EXIT_NODE_DIED, msg
         if t is None:
             if now - wall0 > scn.startup_timeout_s:
-                mis.abort(0.0, f'no /clock within startup_timeout_s = {scn.startup_timeout_s:g} s (wall)')
+                abort(0.0, f'no /clock within startup_timeout_s = {scn.startup_timeout_s:g} s (wall)')
                 return EXIT_FAIL, ''
             continue
         if t != last_t:
             last_t, last_change = t, now
         elif now - last_change > STALL_S:
-            mis.abort(t, f'sim time stalled at {t:.3f} s for {STALL_S:g} s (wall)')
+            abort(t, f'sim time stalled at {t:.3f} s for {STALL_S:g} s (wall)')
             return EXIT_FAIL, ''
-        answer = runner.poll_call()
-        if answer is not None:
-            mis.reply(*answer)
-        obs = runner.observation()
-        if runner.pending is None:
-            for name in mis.update(obs):
-                runner.call(name)
-        progress(mis, obs, now - wall0)
+        for runner, mis, progress in flights:
+            if runner.t is None:
+                continue
+            answer = runner.poll_call()
+            if answer is not None:
+                mis.reply(*answer)
+            obs = runner.observation()
+            if runner.pending is None:
+                for name in mis.update(obs):
+                    runner.call(name)
+            progress(mis, obs, now - wall0)
     return None, ''
+
+
+def combined_results(missions: dict) -> dict:
+    """The ``mission.*`` metrics of several vehicles' missions: completed when every one is;
+    state, reason and failed_step of the first that failed; each in ``missions``."""
+    res = {v: m.results() for v, m in missions.items()}
+    failed = [(v, r) for v, r in res.items() if r['state'] != mission_mod.PASSED]
+    first = failed[0] if failed else None
+    times = [r['sim_time_s'] for r in res.values() if r['sim_time_s'] is not None]
+    return {'completed': all(r['completed'] for r in res.values()),
+            'state': first[1]['state'] if first else mission_mod.PASSED,
+            'reason': '; '.join(f'{v}: {r["reason"]}' for v, r in failed if r['reason']),
+            'failed_step': first[1]['failed_step'] if first else None,
+            'failsafe_land': any(r['failsafe_land'] for r in res.values()),
+            'disarmed': all(r['disarmed'] for r in res.values()),
+            'sim_time_s': max(times) if times else None,
+            'vehicles': res}
 
 
 def _lock_step_counts(sup, plants):
     """The plants' lock-step counts (frames, setpoints, late, timeouts, nav), summed."""
     total = {}
     for name in plants:
-        m = re.findall(r'lock-step (\{[^}]*\})', sup.get(name).tail(50))
-        if m:
-            for k, v in ast.literal_eval(m[-1]).items():
+        lines = [ln for ln in sup.get(name).tail(50).splitlines() if 'achieved real-time factor' in ln]
+        for counts in re.findall(r'lock-step(?: \w+)? (\{[^}]*\})', lines[-1] if lines else ''):
+            for k, v in ast.literal_eval(counts).items():   # every vehicle's, summed
                 total[k] = total.get(k, 0) + v
     return total or None
 
@@ -288,7 +312,7 @@ def run(args) -> int:
         out = Path(args.out or Path('out') / scn.name)
         prepare_out(out)
         plants = plant_names(scn)
-        ports = {p: processes.free_udp_port() for p in plants}
+        ports = {link: processes.free_udp_port() for link in link_names(scn)}
         specs = [] if args.attach else build_nodes(scn, config_root(), ports, args.speed,
                                                    args.lock_step, args.compose)
         exes = {s.name: processes.find_executable(s.executable) for s in specs}
@@ -323,14 +347,19 @@ def run(args) -> int:
     sup = processes.Supervisor(out / 'logs', env)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
-    ex = runner = None
-    mis = mission_mod.Mission(scn.mission, scn.faults)
+    ex = None
+    names = scn.vehicle_names
+    several = len(names) > 1
+    missions = {v: mission_mod.Mission(scn.mission_of(v), scn.faults) for v in names}
+    runners = {}
     code, death, cpu_pct = None, '', {}
-    progress = Progress(sys.stderr, scn.name, len(scn.mission))
     try:
-        runner = make_runner_node(ctx, scn.vehicle)
         ex = make_executor(context=ctx)
-        ex.add_node(runner.node)
+        for v in names:
+            runners[v] = make_runner_node(ctx, v, f'tps_sitl_{v}' if several else 'tps_sitl')
+            ex.add_node(runners[v].node)
+        flights = [(runners[v], missions[v], Progress(sys.stderr, f'{scn.name}/{v}' if several else scn.name,
+                                                       len(missions[v].steps))) for v in names]
         # the recorder (and this runner) observe: niced, they give way to the loop on a full machine
         sup.start('bag_record', [recorder, '-o', str(out / 'bag'), '--storage', scn.record_storage,
                                  '--use-sim-time', *scn.record_topics], nice=OBSERVER_NICE)
@@ -340,14 +369,17 @@ def run(args) -> int:
                   file=sys.stderr, flush=True)
         os.nice(OBSERVER_NICE)   # the nodes started at the shell's niceness: we are below them
         cpu0, cpu_wall0 = sup.cpu_seconds(), time.monotonic()
-        code, death = _fly(scn, sup, runner, ex, sig, wall0, mis, progress)
+        code, death = _fly(scn, sup, flights, ex, sig, wall0)
         cpu1, cpu_wall = sup.cpu_seconds(), time.monotonic() - cpu_wall0
         cpu_pct = {n: round(100.0 * (cpu1[n] - cpu0[n]) / cpu_wall, 1) for n in cpu1 if n in cpu0}
     except KeyboardInterrupt:
-        mis.abort(runner.t or 0.0 if runner else 0.0, 'interrupted')
+        t = next((r.t for r in runners.values() if r.t is not None), 0.0)
+        for mis in missions.values():
+            mis.abort(t, 'interrupted')
         code = EXIT_INTERRUPTED
     finally:
-        progress.end()
+        if sys.stderr.isatty():
+            sys.stderr.write('\n')
         if death:
             print(f'tps_sitl: {death}', file=sys.stderr, flush=True)
         if sig.count >= 2:
@@ -357,12 +389,12 @@ def run(args) -> int:
         codes['bag_record'] = rec_code
         if ex is not None:
             ex.shutdown()
-        if runner is not None:
-            runner.node.destroy_node()
+        for r in runners.values():
+            r.node.destroy_node()
         rclpy.shutdown(context=ctx)
         for s, h in old.items():
             signal.signal(s, h)
-    mres = mis.results()
+    mres = combined_results(missions) if several else missions[names[0]].results()
     run_info = {'wall_time_s': time.monotonic() - wall0, 'sim_time_s': mres['sim_time_s'], 'speed': speed,
                 'achieved_rtf': None if args.attach else _achieved_rtf(sup, plants), 'domain_id': domain, 'exit_codes': codes,
                 'recorder_exit_code': codes.get('bag_record'), 'cpu_pct': cpu_pct,
@@ -402,11 +434,12 @@ def run(args) -> int:
 def check(args) -> int:
     try:
         scn = load(args.scenario)
-        specs = build_nodes(scn, config_root(), {p: 14550 + i for i, p in enumerate(plant_names(scn))})
+        specs = build_nodes(scn, config_root(), {p: 14550 + i for i, p in enumerate(link_names(scn))})
     except ScenarioError as e:
         print(f'tps_sitl: {e}', file=sys.stderr)
         return EXIT_BAD
-    print(f'{scn.name}: {len(scn.mission)} mission steps, {len(scn.faults)} faults, '
+    print(f'{scn.name}: ' + (f'{len(scn.vehicles)} vehicles, ' if scn.vehicles else '')
+          + f'{len(scn.mission)} mission steps, {len(scn.faults)} faults, '
           f'{len(scn.criteria)} pass criteria; nodes:')
     for s in specs:
         print(f'  {s.name}: ' + ' '.join(s.argv(s.executable, f'<out>/params/{s.name}.params.yaml')))

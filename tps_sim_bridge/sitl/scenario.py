@@ -6,7 +6,18 @@ and the launch file (launch/sitl.launch.py) both build their node list with
 
 * ``name`` (str, the file's stem by default), ``description`` (str);
 * ``vehicle``: the vehicle namespace without '/' (services ``/<vehicle>/controller/*``,
-  ``/<vehicle>/mavlink/*``, odometry ``/<vehicle>/odom``);
+  ``/<vehicle>/mavlink/*``, odometry ``/<vehicle>/odom``); or
+* ``vehicles``: several vehicles in one ``sil_plant`` world, a list of {``name`` (the
+  namespace), ``initial_position`` [x, y, z] (m, ENU), ``nodes``: {node: {``parameters``:
+  overrides for this vehicle}}}. Nodes marked ``per_vehicle: true`` are templates: one
+  instance per vehicle, named ``<node>_<vehicle>``, in namespace ``/<vehicle>``, with
+  ``{vehicle}`` in their string parameters replaced; the others (the plant, mocap_ingest with
+  every body) are shared. The plant gets ``vehicle_names``, ``vehicle.initial_positions`` and
+  one UDP link per vehicle (``mavlink.udp_outs``), each bridge its vehicle's. A mission step
+  with ``vehicle: <name>`` is that vehicle's only; the others are every vehicle's, each
+  vehicle running the mission on its own (a ``start_trajectory`` with ``not_before_s`` starts
+  them at one sim time). Record topics with ``{vehicle}`` are recorded per vehicle;
+  ``mission.completed`` is every vehicle's, ``mission.vehicles.<name>.*`` one vehicle's;
 * ``real_time_factor`` (> 0): sim seconds per wall second, given to every ``sil_plant``
   (``--speed`` overrides it);
 * ``lock_step`` (bool, default false) and ``lock_step_delay_s`` (default 0.01): every
@@ -32,7 +43,8 @@ with the overrides applied and these rules, the same for runner and launch file:
 source (``sil_plant``) gets ``use_sim_time: true``; every ``sil_plant`` gets the scenario's
 ``real_time_factor``, ``mavlink.tcp_port: 0`` (no fixed port to collide on) and
 ``mavlink.udp_out: 127.0.0.1:<port>``, its bridge ``connection.url: udpin:127.0.0.1:<port>``
-(one free UDP port per plant/bridge pair); a ``takeoff`` step's ``z`` becomes the bridge's
+(one free UDP port per plant/bridge pair; with ``vehicles``, per vehicle, and the bridge's
+``target_system`` is its vehicle's system id); a ``takeoff`` step's ``z`` becomes the bridge's
 ``takeoff_altitude_m``; a fault becomes the plant parameter that injects it. A scenario that
 sets one of these itself is refused (it would be silently overridden otherwise).
 
@@ -58,10 +70,11 @@ COMPOSED_NAME = 'stack'
 _NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 _NS = re.compile(r'^(/[A-Za-z][A-Za-z0-9_]*)*$')
 _PARAM = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$')
-TOP_KEYS = {'name', 'description', 'vehicle', 'real_time_factor', 'lock_step', 'lock_step_delay_s',
+TOP_KEYS = {'name', 'description', 'vehicle', 'vehicles', 'real_time_factor', 'lock_step', 'lock_step_delay_s',
             'compose', 'nodes', 'mission', 'faults',
             'record', 'report', 'pass_criteria', 'startup_timeout_s'}
-NODE_KEYS = {'executable', 'params_file', 'namespace', 'parameters', 'link'}
+NODE_KEYS = {'executable', 'params_file', 'namespace', 'parameters', 'link', 'per_vehicle'}
+VEHICLE_KEYS = {'name', 'initial_position', 'nodes'}
 
 # step -> {key: (kind, default)}; kind 'pos' number > 0, 'nonneg' number >= 0, 'num', 'bool'
 _T = ('pos', 30.0)
@@ -80,8 +93,9 @@ STEPS = {
     'disarm': {'timeout_s': ('pos', 60.0), 'auto_disarm_s': ('nonneg', 10.0)},
 }
 # parameters the builder sets from the scenario (a scenario may not set them itself)
-RULE_KEYS = {CLOCK_SOURCE: ('real_time_factor', 'mavlink.tcp_port', 'mavlink.udp_out', 'mocap.occlusions',
-                            'lock_step.enabled', 'lock_step.delay_s'),
+RULE_KEYS = {CLOCK_SOURCE: ('real_time_factor', 'mavlink.tcp_port', 'mavlink.udp_out', 'mavlink.udp_outs',
+                            'mocap.occlusions', 'lock_step.enabled', 'lock_step.delay_s', 'vehicle_names',
+                            'vehicle.initial_positions'),
              BRIDGE: ('connection.url', 'takeoff_altitude_m')}
 # fault type -> required keys (all numbers in sim seconds except body)
 FAULTS = {'mocap_dropout': ('body', 'start_s', 'duration_s')}
@@ -95,6 +109,7 @@ class ScenarioError(ValueError):
 class Step:
     kind: str
     args: dict
+    vehicle: str | None = None     # one vehicle's step (scenarios with ``vehicles``); None: every one's
 
     def __getattr__(self, name):   # step.timeout_s etc.
         try:
@@ -123,6 +138,7 @@ class NodeDecl:
     namespace: str
     parameters: dict
     link: str | None
+    vehicle: str | None = None     # the vehicle a per_vehicle template was instantiated for
 
 
 @dataclass
@@ -145,6 +161,15 @@ class Scenario:
     lock_step: bool = False
     lock_step_delay_s: float = 0.010
     compose: tuple = ()          # node names run in one tps_compose process
+    vehicles: tuple = ()         # (name, initial position) per vehicle of a world scenario
+
+    @property
+    def vehicle_names(self) -> list:
+        return [v for v, _ in self.vehicles] or [self.vehicle]
+
+    def mission_of(self, vehicle: str) -> list:
+        """The steps that vehicle flies."""
+        return [s for s in self.mission if s.vehicle in (None, vehicle)]
 
 
 def _fail(path, where, msg):
@@ -222,7 +247,12 @@ def _node(path, name, d):
     if link is not None and (exe != BRIDGE or not isinstance(link, str)):
         _fail(path, f'{where}.link', f'only a {BRIDGE} node names the sil_plant node it talks to')
     params = _flatten(path, f'{where}.parameters', d.get('parameters') or {})
-    return NodeDecl(name, exe, pf, ns, params, link)
+    per = d.get('per_vehicle', False)
+    if not isinstance(per, bool):
+        _fail(path, f'{where}.per_vehicle', f'must be true or false, got {per!r}')
+    if per and (exe == CLOCK_SOURCE or ns):
+        _fail(path, f'{where}.per_vehicle', 'a per-vehicle node is not the plant and gets /<vehicle> as its namespace')
+    return NodeDecl(name, exe, pf, ns, params, link, '{vehicle}' if per else None)
 
 
 def _steps(path, raw):
@@ -239,7 +269,7 @@ def _steps(path, raw):
         if kind not in STEPS:
             _fail(path, f'{where}.step', f'unknown step {kind!r} (known: {", ".join(STEPS)})')
         spec = STEPS[kind]
-        extra = set(s) - set(spec) - {'step'}
+        extra = set(s) - set(spec) - {'step', 'vehicle'}
         if extra:
             _fail(path, f'{where}.{sorted(extra)[0]}', f'not a key of step {kind} '
                   f'(known: {", ".join(spec) or "none"})')
@@ -260,7 +290,10 @@ def _steps(path, raw):
             args.setdefault('hold_above_m', args['z'] - args['tolerance_m'])
             if args['hold_above_m'] >= args['z']:
                 _fail(path, f'{where}.hold_above_m', f"must be below z = {args['z']}")
-        out.append(Step(kind, args))
+        veh = s.get('vehicle')
+        if veh is not None and not isinstance(veh, str):
+            _fail(path, f'{where}.vehicle', f'must be a vehicle name, got {veh!r}')
+        out.append(Step(kind, args, veh))
     return out
 
 
@@ -331,14 +364,15 @@ def load(path) -> Scenario:
     name = raw.get('name', path.stem)
     if not isinstance(name, str) or not _NAME.match(name):
         _fail(path, 'name', f'must be letters, digits and _, got {name!r}')
-    vehicle = raw.get('vehicle')
+    vehicles = _vehicles(path, raw)
+    vehicle = vehicles[0][0] if vehicles else raw.get('vehicle')
     if not isinstance(vehicle, str) or not _NAME.match(vehicle):
         _fail(path, 'vehicle', f'must be a namespace name like uav1 (no /), got {vehicle!r}')
     rtf = _number(path, 'real_time_factor', raw.get('real_time_factor', 1.0), 'pos')
     nodes_raw = raw.get('nodes')
     if not isinstance(nodes_raw, dict) or not nodes_raw:
         _fail(path, 'nodes', 'must be a non-empty mapping name -> node')
-    nodes = [_node(path, n, d) for n, d in nodes_raw.items()]
+    nodes = _instantiate(path, [_node(path, n, d) for n, d in nodes_raw.items()], vehicles, raw)
     mission = _steps(path, raw.get('mission'))
     faults = _faults(path, raw.get('faults'))
     rec = raw.get('record') or {}
@@ -346,6 +380,8 @@ def load(path) -> Scenario:
     if not isinstance(topics, list) or not topics or not all(isinstance(t, str) and t.startswith('/')
                                                              for t in topics):
         _fail(path, 'record.topics', 'must be a non-empty list of absolute topic names')
+    names = [v for v, _ in vehicles] or [vehicle]
+    topics = [t.replace('{vehicle}', v) for t in topics for v in (names if '{vehicle}' in t else names[:1])]
     storage = rec.get('storage', 'mcap')
     if storage not in ('mcap', 'sqlite3'):
         _fail(path, 'record.storage', f"must be 'mcap' or 'sqlite3', got {storage!r}")
@@ -376,9 +412,65 @@ def load(path) -> Scenario:
     if not isinstance(compose, list) or not all(isinstance(c, str) for c in compose):
         _fail(path, 'compose', f'must be a list of node names, got {compose!r}')
     scn = Scenario(path, name, raw.get('description', '') or '', vehicle, rtf, nodes, mission, faults,
-                   topics, storage, settle, b_true, crits, startup, raw, lock, delay, tuple(compose))
+                   topics, storage, settle, b_true, crits, startup, raw, lock, delay, tuple(compose),
+                   tuple(vehicles))
+    for i, st in enumerate(mission):
+        if st.vehicle is not None and st.vehicle not in scn.vehicle_names:
+            _fail(path, f'mission[{i}].vehicle', f'{st.vehicle!r} is not a vehicle of this scenario')
     _check_wiring(scn)
     return scn
+
+
+def _vehicles(path, raw) -> list:
+    """[(name, initial position)] of a ``vehicles`` scenario; [] for a one-vehicle one."""
+    vs = raw.get('vehicles')
+    if vs is None:
+        return []
+    if 'vehicle' in raw:
+        _fail(path, 'vehicle', "give either 'vehicle' or 'vehicles', not both")
+    if not isinstance(vs, list) or len(vs) < 2:
+        _fail(path, 'vehicles', 'must be a list of at least two vehicles (one: use vehicle)')
+    out = []
+    for i, v in enumerate(vs):
+        where = f'vehicles[{i}]'
+        if not isinstance(v, dict) or set(v) - VEHICLE_KEYS:
+            _fail(path, where, f'a mapping with keys {", ".join(sorted(VEHICLE_KEYS))}')
+        name = v.get('name')
+        if not isinstance(name, str) or not _NAME.match(name) or name in [n for n, _ in out]:
+            _fail(path, f'{where}.name', f'must be a new namespace name like uav2, got {name!r}')
+        pos = v.get('initial_position')
+        if not isinstance(pos, list) or len(pos) != 3:
+            _fail(path, f'{where}.initial_position', f'must be [x, y, z] (m, ENU), got {pos!r}')
+        out.append((name, [_number(path, f'{where}.initial_position', x, 'num') for x in pos]))
+    return out
+
+
+def _instantiate(path, nodes: list, vehicles: list, raw: dict) -> list:
+    """The per-vehicle templates, one NodeDecl per vehicle, with that vehicle's overrides."""
+    templates = [n for n in nodes if n.vehicle is not None]
+    if not vehicles:
+        if templates:
+            _fail(path, f'nodes.{templates[0].name}.per_vehicle', "needs 'vehicles'")
+        return nodes
+    if not templates:
+        _fail(path, 'nodes', "a 'vehicles' scenario needs per_vehicle nodes (its controllers, bridges)")
+    overrides = {}
+    for i, v in enumerate(raw['vehicles']):
+        for node, d in (v.get('nodes') or {}).items():
+            if node not in [t.name for t in templates] or not isinstance(d, dict) or set(d) - {'parameters'}:
+                _fail(path, f'vehicles[{i}].nodes.{node}', 'must name a per_vehicle node, with parameters only')
+            overrides[(v['name'], node)] = _flatten(path, f'vehicles[{i}].nodes.{node}.parameters',
+                                                    d.get('parameters') or {})
+    out = []
+    for n in nodes:
+        if n.vehicle is None:
+            out.append(n)
+            continue
+        for veh, _ in vehicles:
+            params = {k: (v.replace('{vehicle}', veh) if isinstance(v, str) else v) for k, v in n.parameters.items()}
+            params.update(overrides.get((veh, n.name), {}))
+            out.append(NodeDecl(f'{n.name}_{veh}', n.executable, n.params_file, f'/{veh}', params, n.link, veh))
+    return out
 
 
 def _check_wiring(scn: Scenario) -> None:
@@ -392,9 +484,18 @@ def _check_wiring(scn: Scenario) -> None:
             _fail(path, f'nodes.{b.name}.link', f'{len(plants)} sil_plant nodes: name the one to talk to')
         if b.link is not None and b.link not in [p.name for p in plants]:
             _fail(path, f'nodes.{b.name}.link', f'{b.link!r} is not a sil_plant node')
-    linked = [b.link or plants[0].name for b in bridges]
+    linked = [(b.link or plants[0].name, b.vehicle) for b in bridges]
     if len(set(linked)) != len(linked):
-        _fail(path, 'nodes', 'two mavlink_bridge nodes talk to the same sil_plant')
+        _fail(path, 'nodes', 'two mavlink_bridge nodes talk to the same sil_plant vehicle')
+    for b in bridges:
+        if scn.vehicles and 'target_system' in b.parameters:
+            _fail(path, f'nodes.{b.name}.parameters.target_system', "set by the runner in a 'vehicles' "
+                  'scenario (vehicle i is system mavlink.sysid + i); remove it')
+        if scn.vehicles and b.vehicle is None:
+            _fail(path, f'nodes.{b.name}.per_vehicle', "a 'vehicles' scenario has a bridge per vehicle "
+                  '(each vehicle its own MAVLink link): set per_vehicle: true')
+    if scn.vehicles and len(plants) != 1:
+        _fail(path, 'nodes', "a 'vehicles' scenario has one sil_plant: the world of all its vehicles")
     for n in scn.nodes:
         for key in RULE_KEYS.get(n.executable, ()) + ('use_sim_time',):
             if key in n.parameters:
@@ -409,9 +510,10 @@ def _check_wiring(scn: Scenario) -> None:
                   f'(one of {", ".join(COMPOSABLE)})')
     if not bridges and any(s.kind in ('arm', 'takeoff', 'wait_heartbeat') for s in scn.mission):
         _fail(path, 'mission', 'arm/takeoff/wait_heartbeat need a mavlink_bridge node')
-    takeoffs = {s.z for s in scn.mission if s.kind == 'takeoff'}
-    if len(takeoffs) > 1:
-        _fail(path, 'mission', f'takeoff steps with different z {sorted(takeoffs)}: one bridge altitude')
+    for v in scn.vehicle_names:
+        takeoffs = {s.z for s in scn.mission_of(v) if s.kind == 'takeoff'}
+        if len(takeoffs) > 1:
+            _fail(path, 'mission', f'takeoff steps with different z {sorted(takeoffs)}: one bridge altitude')
     fly = [i for i, s in enumerate(scn.mission) if s.kind == 'fly']
     if scn.faults and not fly:
         _fail(path, 'faults', 'a fault needs a fly step to fall into')
@@ -518,8 +620,8 @@ def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = 
     """The processes to start, in order: a :class:`NodeSpec` per scenario node, the nodes of
     ``compose`` in one :class:`ComposedSpec` (where the first of them stood).
 
-    ``base_dir``: the config root params_file is relative to; ``udp_ports``: plant node name
-    -> a free UDP port; ``speed`` overrides real_time_factor, ``lock_step`` the scenario's
+    ``base_dir``: the config root params_file is relative to; ``udp_ports``: link name
+    (:func:`link_names`) -> a free UDP port; ``speed`` overrides real_time_factor, ``lock_step`` the scenario's
     lock_step, ``compose`` True composes every composable node (False: none).
     """
     base_dir = Path(base_dir)
@@ -528,7 +630,6 @@ def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = 
     composed = (scn.compose if compose is None else
                 tuple(n.name for n in scn.nodes if n.executable in COMPOSABLE) if compose else ())
     plants = plant_names(scn)
-    takeoff = next((s.z for s in scn.mission if s.kind == 'takeoff'), None)
     specs = []
     for n in scn.nodes:
         where = f'{scn.path}: nodes.{n.name}.params_file'
@@ -544,8 +645,14 @@ def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = 
             else:
                 params[k] = v
         if n.executable == CLOCK_SOURCE:
-            params.update({'real_time_factor': rtf, 'mavlink.tcp_port': 0,
-                           'mavlink.udp_out': f'127.0.0.1:{udp_ports[n.name]}'})
+            params.update({'real_time_factor': rtf, 'mavlink.tcp_port': 0})
+            if scn.vehicles:
+                params.update({'vehicle_names': scn.vehicle_names,
+                               'vehicle.initial_positions': [float(c) for _, p in scn.vehicles for c in p],
+                               'mavlink.udp_outs': [f'127.0.0.1:{udp_ports[_link(n.name, v)]}'
+                                                    for v in scn.vehicle_names]})
+            else:
+                params['mavlink.udp_out'] = f'127.0.0.1:{udp_ports[n.name]}'
             occl = [f'{f.body} {f.start_s!r} {f.end_s!r}' for f in scn.faults if f.kind == 'mocap_dropout']
             if occl:
                 params['mocap.occlusions'] = occl
@@ -554,14 +661,18 @@ def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = 
         else:
             params['use_sim_time'] = True
         if n.executable == BRIDGE:
-            params['connection.url'] = f'udpin:127.0.0.1:{udp_ports[n.link or plants[0]]}'
+            link = _link(n.link or plants[0], n.vehicle if scn.vehicles else None)
+            params['connection.url'] = f'udpin:127.0.0.1:{udp_ports[link]}'
+            if scn.vehicles:        # vehicle i of the world answers as system mavlink.sysid + i
+                params['target_system'] = _plant_sysid(scn, base_dir) + scn.vehicle_names.index(n.vehicle)
+            takeoff = next((s.z for s in scn.mission_of(n.vehicle or scn.vehicle) if s.kind == 'takeoff'), None)
             if takeoff is not None:
                 params['takeoff_altitude_m'] = takeoff
         if lock and n.executable == CONTROLLER and params.get('trigger', 'odometry') != 'odometry':
             raise ScenarioError(f"{scn.path}: nodes.{n.name}: lock_step needs trigger: odometry (the "
                                 f"plant waits for the setpoint of each frame), not {params['trigger']!r}")
-        from_file = set(read_params_file(base_dir / n.params_file, where)) if n.params_file else set()
-        changed = tuple(k for k in params if k not in from_file or k in n.parameters
+        from_file = read_params_file(base_dir / n.params_file, where) if n.params_file else {}
+        changed = tuple(k for k in params if k not in from_file or k in n.parameters or params[k] != from_file[k]
                         or k in RULE_KEYS.get(n.executable, ()) or k == 'use_sim_time')
         specs.append(NodeSpec(n.name, n.executable, n.namespace, params, changed))
     if composed:
@@ -574,3 +685,21 @@ def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = 
 
 def plant_names(scn: Scenario) -> list:
     return [n.name for n in scn.nodes if n.executable == CLOCK_SOURCE]
+
+
+def _plant_sysid(scn: Scenario, base_dir) -> int:
+    plant = next(n for n in scn.nodes if n.executable == CLOCK_SOURCE)
+    params = read_params_file(Path(base_dir) / plant.params_file, plant.name) if plant.params_file else {}
+    return int(plant.parameters.get('mavlink.sysid', params.get('mavlink.sysid', 1)))
+
+
+def _link(plant: str, vehicle: str | None) -> str:
+    return plant if vehicle is None else f'{plant}.{vehicle}'
+
+
+def link_names(scn: Scenario) -> list:
+    """The MAVLink links a run needs a UDP port for: one per plant, or with ``vehicles`` one
+    per vehicle of the world plant (``<plant>.<vehicle>``)."""
+    if scn.vehicles:
+        return [_link(plant_names(scn)[0], v) for v in scn.vehicle_names]
+    return plant_names(scn)
