@@ -71,6 +71,7 @@ setup(
             'sitl_json_physics = tps_sim_bridge.sil.sitl_json:main',
             'tps_sitl = tps_sim_bridge.sitl.runner:main',
             'tps_compose = tps_shell.compose:main',
+            'sync_agent = tps_sync.node:main',
             # --- end of console scripts ----------------------------------------------
         ],
     },

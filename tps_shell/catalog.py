@@ -68,6 +68,9 @@ NODES = (
               "ArduCopter, simulated mocap, /clock",
               lambda: {"parameters": _attr("tps_sim_bridge.sil.plant_params.specs")()},
               "config/sil_plant_quadrotor.yaml"),
+    NodeEntry("sync_agent", "tps_sync.node", "one agent of a synchronizing group (thesis 3.3): own "
+              "odometry and the neighbours' attitudes in, body-rate setpoints out",
+              lambda: {"parameters": _attr("tps_sync.agent.SPECS")}, "config/sync_agent.yaml"),
     NodeEntry("tps_ping", "tps_sim_bridge.nodes.ping", "DDS round-trip check between two "
               "processes or machines",
               lambda: {"parameters": _attr("tps_sim_bridge.nodes.ping.SPECS")}, "config/ping.yaml"),

@@ -27,6 +27,7 @@ COMPOSABLE = {
     "mocap_ingest": ("tps_sim_bridge.nodes.mocap_ingest", {}),
     "tps_controller": ("tps_control.node", {}),
     "mavlink_bridge": ("tps_sim_bridge.nodes.mavlink_bridge", {"LinkError": "EXIT_LINK"}),
+    "sync_agent": ("tps_sync.node", {}),
 }
 
 

@@ -70,7 +70,7 @@ def cpu_hog():
     hog.wait()
 
 
-def _fly(tmp_path, ros_env, console_script, scenario, timeout=300):
+def _fly(tmp_path, ros_env, console_script, scenario, timeout=300, vehicles=1):
     out = tmp_path / 'out'
     speed = ['--speed', SPEED] if SPEED else []
     p = Proc([console_script('tps_sitl'), 'run', str(scenario), '--out', str(out), *speed,
@@ -81,9 +81,11 @@ def _fly(tmp_path, ros_env, console_script, scenario, timeout=300):
     summary_path = out / 'report' / 'summary.json'
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     # it flew lock-step: the setpoints were in step, a wait gave up only where the stream ends
-    # (landing, disarm) -- the plant never ran on without the chain mid-flight
+    # (landing, disarm) -- the plant never ran on without the chain mid-flight (the counts are
+    # summed over the vehicles of a world)
     ls = result['run']['lock_step']
-    assert ls and ls['setpoints'] > 0.4 * ls['frames'] and ls['timeouts'] <= 3 and ls['late'] <= 20, ls
+    assert ls and ls['setpoints'] > 0.4 * ls['frames'] and ls['timeouts'] <= 3 * vehicles \
+        and ls['late'] <= 20 * vehicles, ls
     return r, result, summary, out
 
 
@@ -139,7 +141,7 @@ def test_two_quadrotors_in_one_world(tmp_path, ros_env, console_script, engine):
     as one vehicle alone does (the thrust_rates tolerance), the two alike, never closer than
     1.5 m."""
     name = 'two_quadrotors_circle' + ('_mujoco' if engine == 'mujoco' else '')
-    r, result, s, _ = _fly(tmp_path, ros_env, console_script, _short(tmp_path, name))
+    r, result, s, _ = _fly(tmp_path, ros_env, console_script, _short(tmp_path, name), vehicles=2)
     assert r.returncode == 0, _explain(r, result)
     rms = {}
     for ns in ('/uav1', '/uav2'):
@@ -155,6 +157,41 @@ def test_two_quadrotors_in_one_world(tmp_path, ros_env, console_script, engine):
     m = result['mission']
     assert m['completed'] and m['disarmed'] and set(m['vehicles']) == {'uav1', 'uav2'}
     assert all(v['completed'] for v in m['vehicles'].values())
+
+
+def _spread_deg(fl, agents, t):
+    """Largest angle between the synchronized directions of ``agents`` at sim time t (their
+    newest sync messages at or before t)."""
+    dirs = []
+    for ns in agents:
+        st, d = fl.sync[ns]
+        dirs.append(d[max(0, int(np.searchsorted(st, t, side='right')) - 1)])
+    return max(np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0))) for a in dirs for b in dirs)
+
+
+def test_six_attitude_stands_synchronize_and_survive_a_silent_neighbour(tmp_path, ros_env, console_script):
+    """sync_six_stands.yaml: six stands, each its own sync_agent (kinematic S2 on a cycle) and
+    bridge, through the emulated ArduCopter's rate loop. The thrust axes align from 58 deg
+    apart; while stand4 is silent (its mocap dark for 5 s) the other five -- a path, still
+    connected -- keep converging among themselves; at the end all six agree within 2 deg."""
+    from tps_sim_bridge.bags import extract
+    r, result, s, out = _fly(tmp_path, ros_env, console_script, SCENARIOS / 'sync_six_stands.yaml', vehicles=6)
+    assert r.returncode == 0, _explain(r, result)
+    di = s['synchronization']['directions']
+    assert di['agents'] == [f'/stand{i}' for i in range(1, 7)]
+    assert di['initial_max_deg'] > 40.0 and di['final_max_deg'] < 2.0, di
+    fl = extract.load(out / 'bag')
+    scn = yaml.safe_load((SCENARIOS / 'sync_six_stands.yaml').read_text())
+    fault = scn['faults'][0]
+    start, end = fault['start_s'], fault['start_s'] + fault['duration_s']
+    st4 = fl.sync['/stand4'][0]
+    assert not np.any((st4 > start + 0.1) & (st4 < end - 0.1))          # it was silent
+    rest = [f'/stand{i}' for i in (1, 2, 3, 5, 6)]
+    a, b = _spread_deg(fl, rest, start), _spread_deg(fl, rest, end)
+    print(f'SITL six stands: {di["initial_max_deg"]:.1f} deg -> {di["final_max_deg"]:.2f} deg; the other five '
+          f'while stand4 was silent: {a:.2f} -> {b:.2f} deg')
+    assert b < a or b < 1.0                                                # the path kept converging
+    assert result['mission']['completed']
 
 
 def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):

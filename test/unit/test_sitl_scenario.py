@@ -39,13 +39,17 @@ def test_every_scenario_loads_and_builds(path):
     assert plant.parameters['real_time_factor'] == scn.real_time_factor
     for s in specs:   # the clock source alone runs on its own time
         assert s.parameters.get('use_sim_time', False) is (s.executable != 'sil_plant'), s.name
-    takeoff = [st for st in scn.mission if st.kind == 'takeoff'][0]
-    assert bridge.parameters['takeoff_altitude_m'] == takeoff.z
+    takeoff = [st for st in scn.mission if st.kind == 'takeoff']
+    if takeoff:                      # (stands do not take off)
+        assert bridge.parameters['takeoff_altitude_m'] == takeoff[0].z
     backend = 'mujoco' if path.stem.endswith('_mujoco') else 'model'
     assert plant.parameters['backend'] == backend
     # the controller's system matches the plant's
-    ctrl = by_exe['tps_controller']
-    assert (plant.parameters['system'] == 'slung_load') == ctrl.parameters['system'].startswith('slung_load')
+    ctrl = by_exe.get('tps_controller') or by_exe['sync_agent']
+    if ctrl.executable == 'tps_controller':
+        assert (plant.parameters['system'] == 'slung_load') == ctrl.parameters['system'].startswith('slung_load')
+    else:                            # the sync agents fly stands
+        assert plant.parameters['system'] == 'attitude_stand'
 
 
 def test_generated_params_file_round_trips(tmp_path):

@@ -77,6 +77,7 @@ class Flight:
     setpoints: dict = field(default_factory=dict)  # ns -> Setpoints
     state: dict = field(default_factory=dict)  # ns -> State
     events: list = field(default_factory=list)  # [Events]
+    sync: dict = field(default_factory=dict)  # ns -> (stamp (N,) s, R n_bar (N, 3)) of <ns>/sync/attitude
     counts: dict | None = None  # bag_record's received/written/lost per topic
     t0: float = 0.0  # time origin of the plots (s): the first odometry stamp, else first log
     lacks: list = field(default_factory=list)
@@ -90,7 +91,7 @@ def load(path, progress=None) -> Flight:
     """Read the bag at ``path``; ``progress(done, total)`` is called every few thousand records."""
     topics = io.topics(path)
     fl = Flight(Path(path), topics)
-    odom_raw, sp_raw, st_raw, ev_raw = {}, {}, {}, {}
+    odom_raw, sp_raw, st_raw, ev_raw, sync_raw = {}, {}, {}, {}, {}
     total = sum(n for _, n in topics.values())
     for k, rec in enumerate(io.read(path)):
         if progress is not None and k % 2000 == 0:
@@ -104,6 +105,11 @@ def load(path, progress=None) -> Flight:
             odom_raw.setdefault(_ns_of(t, "odom"), []).append(
                 (stamps.to_ns(m.header.stamp) * 1e-9, log, p.x, p.y, p.z, q.x, q.y, q.z, q.w,
                  v.x, v.y, v.z, w.x, w.y, w.z))
+        elif rec.msgtype == "geometry_msgs/msg/PoseStamped" and t.endswith("/sync/attitude"):
+            m = rec.decode()    # sync_agent: position re-purposed as the direction R n_bar
+            p = m.pose.position
+            sync_raw.setdefault(_ns_of(t, "sync/attitude"), []).append(
+                (stamps.to_ns(m.header.stamp) * 1e-9, p.x, p.y, p.z))
         elif any(t.endswith("/" + s) for s in SETPOINT_KINDS):
             suffix = next(s for s in SETPOINT_KINDS if t.endswith("/" + s))
             m = rec.decode()
@@ -136,6 +142,10 @@ def load(path, progress=None) -> Flight:
         qn = np.linalg.norm(a[:, 5:9], axis=1)
         R = np.array([quat_to_rot(x / n) for x, n in zip(a[:, 5:9], qn)]).reshape(-1, 3, 3)
         fl.odom[ns] = Odom(a[:, 0], a[:, 1], a[:, 2:5], R, a[:, 9:12], a[:, 12:15])
+    for ns, rows in sync_raw.items():
+        a = np.array(sorted(rows))
+        a = a[np.isfinite(a).all(axis=1)]
+        fl.sync[ns] = (a[:, 0], a[:, 1:4])
     for (ns, kind), rows in sp_raw.items():
         a = np.array(rows)
         fl.setpoints[ns] = Setpoints(kind, a[:, 0], a[:, 1], a[:, 2:6])

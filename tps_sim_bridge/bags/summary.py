@@ -165,6 +165,9 @@ def estimator(fl: Flight, ns: str, b_true, settle_time: float) -> dict | None:
 
 
 def synchronization(fl: Flight, threshold: float) -> dict | None:
+    """Angles between every pair of agents over time: full relative rotations from the
+    odometry, and -- when the agents' sync_agent messages are in the bag -- the angles between
+    their synchronized directions R_i n_bar_i (the S2 law's goal; its yaw stays free)."""
     agents = sorted(ns for ns in fl.odom if ns != "/load")
     if len(agents) < 2 or not any("sync" in t for t in fl.topics):
         return None
@@ -180,10 +183,28 @@ def synchronization(fl: Flight, threshold: float) -> dict | None:
             pairs.append(f"{a}-{b}")
             angles.append(metrics.relative_angle(ra.R[ia], rb.R[ib]))
     ang = np.stack(angles, axis=1)
-    return {"pairs": pairs, "threshold_rad": threshold,
-            "time_to_sync_s": metrics.time_to_sync(t - fl.t0, ang, threshold),
-            "final_max_angle_rad": float(ang[-1].max()), "note": "all pairs of agents "
-            "(the neighbour graph is not in the bag)", "_t": t - fl.t0, "_angles": ang}
+    out = {"pairs": pairs, "threshold_rad": threshold,
+           "time_to_sync_s": metrics.time_to_sync(t - fl.t0, ang, threshold),
+           "final_max_angle_rad": float(ang[-1].max()), "note": "all pairs of agents "
+           "(the neighbour graph is not in the bag)", "_t": t - fl.t0, "_angles": ang}
+    senders = sorted(fl.sync)
+    if len(senders) >= 2:
+        ts = fl.sync[senders[0]][0]
+        dirs = []
+        for ns in senders:     # each agent's newest direction at or before the first's stamps
+            st, d = fl.sync[ns]
+            k = np.clip(np.searchsorted(st, ts, side="right") - 1, 0, len(st) - 1)
+            dirs.append(d[k])
+        worst = np.zeros(len(ts))
+        for i in range(len(senders)):
+            for j in range(i + 1, len(senders)):
+                c = np.clip(np.einsum("ij,ij->i", dirs[i], dirs[j]), -1.0, 1.0)
+                worst = np.maximum(worst, np.degrees(np.arccos(c)))
+        out["directions"] = {"agents": senders, "initial_max_deg": float(worst[0]),
+                             "final_max_deg": float(worst[-1]),
+                             "time_to_sync_s": metrics.time_to_sync(ts - fl.t0, worst[:, None],
+                                                                    math.degrees(threshold))}
+    return out
 
 
 def separation(fl: Flight) -> dict | None:
@@ -333,6 +354,12 @@ def markdown(s: dict) -> str:
     if sy:
         L += ["## Synchronization", "", f"* time to synchronization (all pair angles < "
               f"{sy['threshold_rad']:g} rad): {f(sy['time_to_sync_s'], ' s')}", ""]
+        di = sy.get("directions")
+        if di:
+            L[-1:] = [f"* synchronized directions R_i n_bar_i ({len(di['agents'])} agents): largest pair "
+                      f"angle {f(di['initial_max_deg'], ' deg')} at the start, {f(di['final_max_deg'], ' deg')} "
+                      f"at the end; all within {math.degrees(sy['threshold_rad']):.3g} deg from "
+                      f"{f(di['time_to_sync_s'], ' s')}", ""]
     gr = s.get("group")
     if gr:
         L += ["## Group", "", f"* least separation {f(gr['min_separation_m'], ' m')} ({gr['pair']}, at "

@@ -128,6 +128,10 @@ SPECS = (
               '([] = the one vehicle_name). Vehicle i listens on mavlink.tcp_port + 10 i (0: a free '
               'port each) with system id mavlink.sysid + i, as ArduPilot SITL -I i does; a load is '
               "'load' when the world holds one, else '<vehicle>_load'", []),
+    ParamSpec('vehicle.initial_attitudes', DOUBLE_ARRAY, 'initial roll pitch yaw per vehicle of '
+              'vehicle_names (rad, R = Rz(yaw) Ry(pitch) Rx(roll), ENU/FLU; [] = level at '
+              'vehicle.initial_yaw); a tilted vehicle on the ground is refused by the physics, on a '
+              'stand it is the start of an attitude experiment', []),
     ParamSpec('mavlink.udp_outs', STRING_ARRAY, "per vehicle of vehicle_names, its 'host:port' "
               "ground-station UDP link (the SITL runner gives each vehicle's bridge one); [] = none", []),
     ParamSpec('vehicle.initial_positions', DOUBLE_ARRAY, 'initial positions, x y z per vehicle '
@@ -180,6 +184,11 @@ def check(p: dict) -> dict:
                           f'(x y z each, m ENU)')
     p['vehicle_names'] = names
     p['vehicle.initial_positions'] = [pos[3 * i:3 * i + 3] for i in range(len(names))]
+    att = list(p['vehicle.initial_attitudes']) or [0.0, 0.0, p['vehicle.initial_yaw']] * len(names)
+    if len(att) != 3 * len(names):
+        raise ConfigError('vehicle.initial_attitudes', f'{len(att)} numbers for {len(names)} vehicles '
+                          f'(roll pitch yaw each, rad)')
+    p['vehicle.initial_attitudes'] = [att[3 * i:3 * i + 3] for i in range(len(names))]
     try:
         p['mocap.occlusions'] = tuple(parse_occlusion(s) for s in p['mocap.occlusions'] if s.strip())
     except ValueError as e:

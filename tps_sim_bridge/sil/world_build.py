@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from tps_control.geometry import rot_z
+from tps_control.geometry import rot_from_rpy
 from tps_shell.params import ConfigError
 from tps_sim_bridge.autopilot.copter import PARAM_SPECS, Copter, CopterConfig
 from tps_sim_bridge.autopilot.inner_loops import AttitudeRateController, InnerLoopParams, ThrustMap
@@ -38,7 +38,7 @@ def entries(p: dict) -> list[Entry]:
     kind, k = p['system'], VEHICLES_PER_KIND[p['system']]
     out = []
     for i in range(0, len(names), k):
-        states = tuple(QuadrotorState(p=np.array(pos[j], float), R=rot_z(p['vehicle.initial_yaw']))
+        states = tuple(QuadrotorState(p=np.array(pos[j], float), R=rot_from_rpy(*p['vehicle.initial_attitudes'][j]))
                        for j in range(i, i + k))
         load = {}
         if kind == 'slung_load':

@@ -270,6 +270,7 @@ def combined_results(missions: dict) -> dict:
             'failsafe_land': any(r['failsafe_land'] for r in res.values()),
             'disarmed': all(r['disarmed'] for r in res.values()),
             'sim_time_s': max(times) if times else None,
+            'log': [f'{v}: {line}' for v, r in res.items() for line in r['log']],
             'vehicles': res}
 
 

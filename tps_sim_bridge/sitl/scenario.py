@@ -8,7 +8,8 @@ and the launch file (launch/sitl.launch.py) both build their node list with
 * ``vehicle``: the vehicle namespace without '/' (services ``/<vehicle>/controller/*``,
   ``/<vehicle>/mavlink/*``, odometry ``/<vehicle>/odom``); or
 * ``vehicles``: several vehicles in one ``sil_plant`` world, a list of {``name`` (the
-  namespace), ``initial_position`` [x, y, z] (m, ENU), ``nodes``: {node: {``parameters``:
+  namespace), ``initial_position`` [x, y, z] (m, ENU), ``initial_rpy`` [roll, pitch, yaw]
+  (rad, default level), ``nodes``: {node: {``parameters``:
   overrides for this vehicle}}}. Nodes marked ``per_vehicle: true`` are templates: one
   instance per vehicle, named ``<node>_<vehicle>``, in namespace ``/<vehicle>``, with
   ``{vehicle}`` in their string parameters replaced; the others (the plant, mocap_ingest with
@@ -32,7 +33,8 @@ and the launch file (launch/sitl.launch.py) both build their node list with
   flattened to dotted names; ``null`` removes a parameter of the file; an integer given
   for a double of the file stays a double),
   ``link`` (mavlink_bridge only: the sil_plant node it talks to; needed with more than one
-  plant)}; started in this order;
+  plant), ``per_vehicle`` (see ``vehicles``)}; started in this order; ``compose``: node names
+  run in one ``tps_compose`` process (a per_vehicle template's name: all its instances);
 * ``mission``: list of steps (see :data:`STEPS`); ``faults``: list of injections (see
   :data:`FAULTS`); ``record``: {``topics``: [...], ``storage``: mcap | sqlite3};
   ``report``: {``settle_time_s``, ``b_true``}; ``pass_criteria``: list of strings
@@ -65,7 +67,7 @@ from tps_sim_bridge.sitl import criteria as _criteria
 CLOCK_SOURCE = 'sil_plant'
 BRIDGE = 'mavlink_bridge'
 CONTROLLER = 'tps_controller'
-COMPOSABLE = ('mocap_ingest', CONTROLLER, BRIDGE)   # tps_shell.compose
+COMPOSABLE = ('mocap_ingest', CONTROLLER, BRIDGE, 'sync_agent')   # tps_shell.compose
 COMPOSED_NAME = 'stack'
 _NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 _NS = re.compile(r'^(/[A-Za-z][A-Za-z0-9_]*)*$')
@@ -74,7 +76,7 @@ TOP_KEYS = {'name', 'description', 'vehicle', 'vehicles', 'real_time_factor', 'l
             'compose', 'nodes', 'mission', 'faults',
             'record', 'report', 'pass_criteria', 'startup_timeout_s'}
 NODE_KEYS = {'executable', 'params_file', 'namespace', 'parameters', 'link', 'per_vehicle'}
-VEHICLE_KEYS = {'name', 'initial_position', 'nodes'}
+VEHICLE_KEYS = {'name', 'initial_position', 'initial_rpy', 'nodes'}
 
 # step -> {key: (kind, default)}; kind 'pos' number > 0, 'nonneg' number >= 0, 'num', 'bool'
 _T = ('pos', 30.0)
@@ -95,7 +97,7 @@ STEPS = {
 # parameters the builder sets from the scenario (a scenario may not set them itself)
 RULE_KEYS = {CLOCK_SOURCE: ('real_time_factor', 'mavlink.tcp_port', 'mavlink.udp_out', 'mavlink.udp_outs',
                             'mocap.occlusions', 'lock_step.enabled', 'lock_step.delay_s', 'vehicle_names',
-                            'vehicle.initial_positions'),
+                            'vehicle.initial_positions', 'vehicle.initial_attitudes'),
              BRIDGE: ('connection.url', 'takeoff_altitude_m')}
 # fault type -> required keys (all numbers in sim seconds except body)
 FAULTS = {'mocap_dropout': ('body', 'start_s', 'duration_s')}
@@ -161,7 +163,7 @@ class Scenario:
     lock_step: bool = False
     lock_step_delay_s: float = 0.010
     compose: tuple = ()          # node names run in one tps_compose process
-    vehicles: tuple = ()         # (name, initial position) per vehicle of a world scenario
+    vehicles: tuple = ()         # (name, [x, y, z, roll, pitch, yaw]) per vehicle of a world scenario
 
     @property
     def vehicle_names(self) -> list:
@@ -411,6 +413,8 @@ def load(path) -> Scenario:
     compose = raw.get('compose', [])
     if not isinstance(compose, list) or not all(isinstance(c, str) for c in compose):
         _fail(path, 'compose', f'must be a list of node names, got {compose!r}')
+    templates = {n.name[:-len(n.vehicle) - 1] for n in nodes if n.vehicle is not None}
+    compose = [x for c in compose for x in ([f'{c}_{v}' for v, _ in vehicles] if c in templates else [c])]
     scn = Scenario(path, name, raw.get('description', '') or '', vehicle, rtf, nodes, mission, faults,
                    topics, storage, settle, b_true, crits, startup, raw, lock, delay, tuple(compose),
                    tuple(vehicles))
@@ -422,7 +426,7 @@ def load(path) -> Scenario:
 
 
 def _vehicles(path, raw) -> list:
-    """[(name, initial position)] of a ``vehicles`` scenario; [] for a one-vehicle one."""
+    """[(name, [x, y, z, roll, pitch, yaw])] of a ``vehicles`` scenario; [] for a one-vehicle one."""
     vs = raw.get('vehicles')
     if vs is None:
         return []
@@ -441,7 +445,11 @@ def _vehicles(path, raw) -> list:
         pos = v.get('initial_position')
         if not isinstance(pos, list) or len(pos) != 3:
             _fail(path, f'{where}.initial_position', f'must be [x, y, z] (m, ENU), got {pos!r}')
-        out.append((name, [_number(path, f'{where}.initial_position', x, 'num') for x in pos]))
+        rpy = v.get('initial_rpy', [0.0, 0.0, 0.0])
+        if not isinstance(rpy, list) or len(rpy) != 3:
+            _fail(path, f'{where}.initial_rpy', f'must be [roll, pitch, yaw] (rad), got {rpy!r}')
+        out.append((name, [_number(path, f'{where}.initial_position', x, 'num') for x in pos]
+                    + [_number(path, f'{where}.initial_rpy', x, 'num') for x in rpy]))
     return out
 
 
@@ -648,7 +656,8 @@ def build_nodes(scn: Scenario, base_dir, udp_ports: dict, speed: float | None = 
             params.update({'real_time_factor': rtf, 'mavlink.tcp_port': 0})
             if scn.vehicles:
                 params.update({'vehicle_names': scn.vehicle_names,
-                               'vehicle.initial_positions': [float(c) for _, p in scn.vehicles for c in p],
+                               'vehicle.initial_positions': [float(c) for _, p in scn.vehicles for c in p[:3]],
+                               'vehicle.initial_attitudes': [float(c) for _, p in scn.vehicles for c in p[3:]],
                                'mavlink.udp_outs': [f'127.0.0.1:{udp_ports[_link(n.name, v)]}'
                                                     for v in scn.vehicle_names]})
             else:

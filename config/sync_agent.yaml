@@ -1,0 +1,24 @@
+# sync_agent: one agent of a synchronizing group (thesis 3.3.30 / 3.3.16).
+#   sync_agent --ros-args --params-file config/sync_agent.yaml -r __ns:=/stand1 -p agent:=stand1 \
+#              -p "neighbours:=[stand2, stand6]"
+# Run one per agent, in the agent's namespace, beside its mavlink_bridge (setpoint_path: rates).
+# '/**' applies to any node name and namespace. Units SI, angles rad, body frame FLU.
+/**:
+  ros__parameters:
+    agent: stand1                      # set per agent (-p agent:=...)
+    neighbours: [stand2, stand6]       # its row of the graph (a cycle of six here)
+    law: kinematic_s2                  # kinematic_s2 (3.3.30) | kinematic_so3 (3.3.16)
+    n_bar: [0.0, 0.0, 1.0]             # the thrust axes are synchronized
+    weight: constant                   # w(theta) = gain
+    gain: 1.0                          # 1/s
+    rate_max: 1.0                      # rad/s per axis
+    thrust_n: 14.15                    # a stand carries the weight: any; the IRIS hover thrust
+    timeout_s: 0.2
+    dwell_s: 0.5
+    max_future_s: 0.05
+    unit_tol: 0.001
+    odom_topic: odom
+    neighbour_topic_format: /{agent}/sync/attitude
+    world_frame_id: world
+    body_frame: ''
+    diagnostics_period_s: 1.0

@@ -1,0 +1,126 @@
+"""tps_sync.agent: the sync_agent node's core. The law sees only relative attitudes (a common
+rotation of the world changes no command); neighbours come and go by freshness with a dwell;
+bad input is dropped with a count, never a NaN command; a group of agents wired only through
+their messages synchronizes."""
+import math
+
+import numpy as np
+import pytest
+
+from tps_control.geometry import exp_so3, rot_to_quat
+from tps_sync import s2_rates, so3_rates
+from tps_sync.agent import AgentConfig, SyncAgent
+from tps_sync.kinematic import constant_weight
+
+E3 = np.array((0.0, 0.0, 1.0))
+
+
+def _agent(law="kinematic_s2", **kw):
+    return SyncAgent(AgentConfig("a1", ("a2", "a3"), law=law, **kw))
+
+
+def _feed(agent, R_own, Rs, t=1.0, now=1.0):
+    agent.own(t, rot_to_quat(R_own))
+    for name, R in Rs.items():
+        assert agent.neighbour(name, t, rot_to_quat(R), R @ agent.n_bar, now)
+
+
+@pytest.mark.parametrize("law", ["kinematic_s2", "kinematic_so3"])
+def test_commands_are_the_laws_of_the_relative_attitudes_and_ignore_the_world_frame(law):
+    rng = np.random.default_rng(3)
+    R1, R2, R3 = (exp_so3(rng.normal(size=3) * 0.4) for _ in range(3))
+    a = _agent(law, rate_max=10.0, dwell_s=0.0)
+    _feed(a, R1, {"a2": R2, "a3": R3})
+    w = a.command(1.0)
+    w1 = constant_weight(1.0)
+    if law == "kinematic_s2":   # (3.3.30) with h_ij = R_i^T R_j n_bar_j, computed by hand here
+        expected = s2_rates(E3, [R1.T @ R2 @ E3, R1.T @ R3 @ E3], [w1, w1])
+    else:                       # (3.3.16) with h_ij = R_i^T R_j
+        expected = so3_rates([R1.T @ R2, R1.T @ R3], [w1, w1])
+    assert np.allclose(w, expected, atol=1e-12) and np.linalg.norm(w) > 0.05
+    Q = exp_so3(np.array((1.0, -2.0, 0.5)))         # the world turned: the same command
+    b = _agent(law, rate_max=10.0, dwell_s=0.0)
+    _feed(b, Q @ R1, {"a2": Q @ R2, "a3": Q @ R3})
+    assert np.allclose(b.command(1.0), w, atol=1e-9)
+
+
+def test_saturation_is_per_axis_and_flagged():
+    a = _agent(rate_max=0.1, dwell_s=0.0, gain=5.0)
+    _feed(a, np.eye(3), {"a2": exp_so3(np.array((1.0, 0.0, 0.0))), "a3": exp_so3(np.array((0.0, 1.2, 0.0)))})
+    w = a.command(1.0)
+    assert np.max(np.abs(w)) == pytest.approx(0.1) and a.diag.saturated
+
+
+def test_a_silent_neighbour_is_dropped_at_once_and_a_new_one_waits_for_the_dwell():
+    a = _agent(timeout_s=0.2, dwell_s=0.5)
+    R = exp_so3(np.array((0.3, 0.0, 0.0)))
+    a.own(0.0, rot_to_quat(np.eye(3)))
+    a.neighbour("a2", 0.0, rot_to_quat(R), R @ E3, 0.0)
+    assert a.active(0.0) == ("a2",)                  # the first set is taken at once
+    a.neighbour("a3", 0.1, rot_to_quat(R), R @ E3, 0.1)
+    assert a.active(0.1) == ("a2",)                  # a3 waits: 0.1 s after the last change
+    a.neighbour("a3", 0.55, rot_to_quat(R), R @ E3, 0.55)
+    a.neighbour("a2", 0.55, rot_to_quat(R), R @ E3, 0.55)
+    assert a.active(0.55) == ("a2", "a3")           # dwell passed
+    a.neighbour("a3", 0.7, rot_to_quat(R), R @ E3, 0.7)
+    assert a.active(0.8) == ("a3",)                  # a2 silent 0.25 s > timeout: gone at once
+    assert a.diag.dropped["stale"] == 1
+    a.own(0.8, rot_to_quat(np.eye(3)))
+    assert a.command(1.2) is None                    # own odometry stale: no command
+
+
+def test_bad_input_is_dropped_and_counted_never_a_nan_command():
+    a = _agent(dwell_s=0.0)
+    assert not a.own(1.0, (0.0, 0.0, 0.0, 0.5))               # not a unit quaternion
+    assert a.command(1.0) is None
+    assert a.own(1.0, (0.0, 0.0, 0.0, 1.0))
+    q = (0.0, 0.0, 0.0, 1.0)
+    assert not a.neighbour("a9", 1.0, q, E3, 1.0)              # not in the graph
+    assert not a.neighbour("a2", 1.0, (math.nan, 0.0, 0.0, 1.0), E3, 1.0)
+    assert not a.neighbour("a2", 1.0, q, (0.0, 0.0, 2.0), 1.0)  # not a unit direction
+    assert not a.neighbour("a2", 2.0, q, E3, 1.0)              # from the future
+    assert a.diag.dropped == {"unknown": 1, "invalid": 3, "future": 1, "stale": 0}
+    w = a.command(1.0)
+    assert np.all(np.isfinite(w)) and np.all(w == 0.0) and a.diag.neighbours == ()
+
+
+def test_bad_configuration_is_refused_by_name():
+    with pytest.raises(ValueError, match="n_bar"):
+        AgentConfig("a1", ("a2",), n_bar=(0.0, 0.0, 2.0))
+    with pytest.raises(ValueError, match="neighbours"):
+        AgentConfig("a1", ("a1",))
+    with pytest.raises(ValueError, match="law"):
+        AgentConfig("a1", ("a2",), law="torque_s2")
+
+
+def test_six_agents_on_a_cycle_synchronize_through_their_messages_alone():
+    """Six SyncAgents, each fed only its own attitude and its two cycle neighbours' messages
+    (one sample of delay, like the topics), integrated R_i' = R_i S(omega_i): the thrust axes
+    align from within a 45 deg cone."""
+    rng = np.random.default_rng(7)
+    names = [f"a{i}" for i in range(6)]
+    agents = [SyncAgent(AgentConfig(n, (names[i - 1], names[(i + 1) % 6]), rate_max=2.0, dwell_s=0.0))
+              for i, n in enumerate(names)]
+    Rs = []
+    for _ in names:
+        axis = rng.normal(size=3)
+        axis[2] = 0.0
+        Rs.append(exp_so3(axis / np.linalg.norm(axis) * rng.uniform(0.2, 0.78)))
+    dt, t = 0.01, 0.0
+
+    def spread():
+        d = [R @ E3 for R in Rs]
+        return max(math.degrees(math.acos(min(1.0, float(x @ y)))) for x in d for y in d)
+
+    start = spread()
+    for _ in range(1000):                     # 10 s at 100 Hz
+        msgs = [(n, rot_to_quat(R), R @ E3) for n, R in zip(names, Rs)]
+        t += dt
+        for ag, R in zip(agents, Rs):
+            ag.own(t, rot_to_quat(R))
+            for n, q, d in msgs:
+                if n in ag.cfg.neighbours:
+                    ag.neighbour(n, t - dt, q, d, t)
+        omegas = [ag.command(t) for ag in agents]
+        Rs = [R @ exp_so3(w * dt) for R, w in zip(Rs, omegas)]
+    assert start > 20.0 and spread() < 0.5, (start, spread())
