@@ -169,13 +169,16 @@ def _spread_deg(fl, agents, t):
     return max(np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0))) for a in dirs for b in dirs)
 
 
-def test_six_attitude_stands_synchronize_and_survive_a_silent_neighbour(tmp_path, ros_env, console_script):
-    """sync_six_stands.yaml: six stands, each its own sync_agent (kinematic S2 on a cycle) and
-    bridge, through the emulated ArduCopter's rate loop. The thrust axes align from 58 deg
-    apart; while stand4 is silent (its mocap dark for 5 s) the other five -- a path, still
-    connected -- keep converging among themselves; at the end all six agree within 2 deg."""
+@pytest.mark.parametrize('law', ['s2', 'so3'])
+def test_six_attitude_stands_synchronize_and_survive_a_silent_neighbour(tmp_path, ros_env, console_script, law):
+    """sync_six_stands.yaml: six stands, each its own sync_agent (kinematic S2 on a cycle; and
+    the SO(3) law) and bridge, through the emulated ArduCopter's rate loop. The thrust axes
+    align from 58 deg apart; while stand4 is silent (its mocap dark for 5 s) the other five --
+    a path, still connected -- keep converging among themselves; at the end all six agree
+    within 2 deg (SO(3): the whole attitudes)."""
     from tps_sim_bridge.bags import extract
-    r, result, s, out = _fly(tmp_path, ros_env, console_script, SCENARIOS / 'sync_six_stands.yaml', vehicles=6)
+    name = 'sync_six_stands' + ('_so3' if law == 'so3' else '')
+    r, result, s, out = _fly(tmp_path, ros_env, console_script, SCENARIOS / f'{name}.yaml', vehicles=6)
     assert r.returncode == 0, _explain(r, result)
     di = s['synchronization']['directions']
     assert di['agents'] == [f'/stand{i}' for i in range(1, 7)]
@@ -188,9 +191,11 @@ def test_six_attitude_stands_synchronize_and_survive_a_silent_neighbour(tmp_path
     assert not np.any((st4 > start + 0.1) & (st4 < end - 0.1))          # it was silent
     rest = [f'/stand{i}' for i in (1, 2, 3, 5, 6)]
     a, b = _spread_deg(fl, rest, start), _spread_deg(fl, rest, end)
-    print(f'SITL six stands: {di["initial_max_deg"]:.1f} deg -> {di["final_max_deg"]:.2f} deg; the other five '
+    print(f'SITL six stands ({law}): {di["initial_max_deg"]:.1f} deg -> {di["final_max_deg"]:.2f} deg; the other five '
           f'while stand4 was silent: {a:.2f} -> {b:.2f} deg')
     assert b < a or b < 1.0                                                # the path kept converging
+    if law == 'so3':
+        assert s['synchronization']['final_max_angle_rad'] < np.radians(2.0)
     assert result['mission']['completed']
 
 
