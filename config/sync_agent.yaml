@@ -16,6 +16,7 @@
     timeout_s: 0.2
     dwell_s: 0.5
     max_future_s: 0.05
+    heading_lead_s: 0.5                # law heading: psi_star = psi + lead * rate
     unit_tol: 0.001
     odom_topic: odom
     neighbour_topic_format: /{agent}/sync/attitude

@@ -8,7 +8,9 @@ once a mocap frame is complete (every input has an accepted odometry with the ve
 newest stamp), else on a timer at rate_hz; every setpoint's header.stamp is the stamp of
 the vehicle odometry used, and the control law's time is that stamp too (t = stamp - the
 stamp at controller/start): state and reference belong to the same instant, and a
-replayed flight evaluates at the same t. The node clock only ages the inputs.
+replayed flight evaluates at the same t. The node clock only ages the inputs. With
+``yaw_reference_topic`` the yaw reference comes from that topic while it is fresh
+(trajectories.ExternalYaw), e.g. from a sync_agent synchronizing headings.
 
 Exit codes: 0 after SIGINT/SIGTERM, 2 invalid or missing parameter (the message names it).
 """
@@ -33,7 +35,7 @@ def make_node_class():
     """Import rclpy lazily (the pure modules never need it) and define the node class."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from geometry_msgs.msg import TwistStamped, WrenchStamped
+    from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
     from std_msgs.msg import Bool, Float64MultiArray, String
@@ -115,6 +117,10 @@ def make_node_class():
                                     lambda req, res, h=handler, s=srv: self._on_service(s, h, res))
             self.create_service(Trigger, "controller/reset_estimator", self._on_reset)
             self._last_frame_ns = self._evaluated_ns = None
+            self._external_yaw = self._yaw_ref = None
+            if cfg.values["yaw_reference_topic"]:
+                self.create_subscription(Vector3Stamped, cfg.values["yaw_reference_topic"],
+                                         self._on_yaw_reference, sensor_qos)
             # odometry trigger: the timer only keeps the stale check going; at 50 Hz it decides
             # within 20 ms and costs a quarter of a 200 Hz timer
             timer_hz = cfg.rate_hz if cfg.trigger == "timer" else min(cfg.rate_hz, FALLBACK_RATE_HZ)
@@ -187,8 +193,9 @@ def make_node_class():
                 return
             traj = self.sup.trajectory
             self.sup.tick(tc, verdict, self._anchor)
-            if self.sup.trajectory is not traj and self.sup.trajectory is not None:
-                self.adapter.set_trajectory(self.sup.trajectory)
+            self._adopt_trajectory(traj)
+            if self._external_yaw is not None:
+                self._external_yaw.now(tc)
             if self.sup.output:
                 if fresh and evaluate:
                     self._evaluated_ns = vehicle.stamp_ns   # odometry trigger: once per sample
@@ -196,6 +203,31 @@ def make_node_class():
             elif self.sup.mode != "IDLE" and evaluate:
                 self._counts["withheld"] += 1
             self._publish_mode()
+
+        def _adopt_trajectory(self, before):
+            """Give the adapter the supervisor's trajectory when it changed (from ``before``)."""
+            if self.sup.trajectory is not before and self.sup.trajectory is not None:
+                self.adapter.set_trajectory(self._with_yaw_reference(self.sup.trajectory))
+
+        def _with_yaw_reference(self, trajectory):
+            """The trajectory, its yaw replaced by the external reference while that is fresh."""
+            if not self.cfg.values["yaw_reference_topic"]:
+                return trajectory
+            from tps_control.trajectories import ExternalYaw
+            self._external_yaw = ExternalYaw(trajectory, self.cfg.values["yaw_reference_timeout_s"])
+            if self._yaw_ref is not None:
+                self._external_yaw.reference(*self._yaw_ref)
+            return self._external_yaw
+
+        def _on_yaw_reference(self, msg):
+            ref = (stamps.to_s(msg.header.stamp), msg.vector.x, msg.vector.y)
+            if not all(map(math.isfinite, ref)):
+                if self._throttle("yaw_reference"):
+                    self.get_logger().warning(f"dropped a non-finite yaw reference {ref}")
+                return
+            self._yaw_ref = ref
+            if self._external_yaw is not None:
+                self._external_yaw.reference(*ref)
 
         def _compute_and_publish(self, tc, now):
             t = self.sup.time(tc)
@@ -259,8 +291,7 @@ def make_node_class():
             now = self._now()
             traj = self.sup.trajectory
             ok, message = handler(self._control_time(now), self._verdict(now), self._anchor)
-            if self.sup.trajectory is not traj and self.sup.trajectory is not None:
-                self.adapter.set_trajectory(self.sup.trajectory)
+            self._adopt_trajectory(traj)
             self._publish_mode()
             response.success, response.message = ok, message
             self.get_logger().info(f"controller/{name}: success={ok} {message}")

@@ -267,3 +267,38 @@ def from_spec(spec: dict) -> Trajectory:
         return cls(**args)
     except TypeError as err:  # unknown or missing keyword
         raise TrajectoryError(f"bad fields for trajectory {kind!r}: {err}") from None
+
+
+class ExternalYaw(Trajectory):
+    """``base``'s position with an external yaw reference while it is fresh (the free input of
+    2.3 driven from outside, e.g. a heading synchronization): ``reference(stamp, psi, rate)``
+    gives psi_star at an absolute time, ``now(t_abs)`` the absolute time of the next samples;
+    yaw = (psi + rate (t_abs - stamp), rate, 0) while t_abs - stamp <= timeout_s (and not
+    before the stamp by more than timeout_s), else the base's yaw."""
+
+    def __init__(self, base: Trajectory, timeout_s: float = 0.5):
+        super().__init__(base.yaw0, base.yaw_rate)
+        self.base = base
+        self.timeout_s = _number("timeout_s", timeout_s, positive=True)
+        self._ref = None
+        self._now = None
+
+    def reference(self, stamp_s: float, psi: float, rate: float) -> None:
+        self._ref = (_number("stamp", stamp_s), _number("psi", psi), _number("rate", rate))
+
+    def now(self, t_abs: float) -> None:
+        self._now = float(t_abs)
+
+    @property
+    def active(self) -> bool:
+        return (self._ref is not None and self._now is not None
+                and abs(self._now - self._ref[0]) <= self.timeout_s)
+
+    def _position(self, t: float) -> np.ndarray:
+        return self.base._position(t)
+
+    def _yaw(self, t: float) -> np.ndarray:
+        if not self.active:
+            return self.base._yaw(t)
+        stamp, psi, rate = self._ref
+        return np.array((psi + rate * (self._now - stamp), rate, 0.0))

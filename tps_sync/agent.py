@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tps_control.geometry import quat_to_rot
+from tps_control.geometry import heading, quat_to_rot, wrap_angle
 from tps_sync.kinematic import (constant_weight, s2_rates, so3_rates, unit, vector_angle, rotation_angle,
                                 weight_1_minus_cos, weight_2_minus_cos)
 
-LAWS = ("kinematic_so3", "kinematic_s2")
+LAWS = ("kinematic_so3", "kinematic_s2", "heading")
 WEIGHTS = {"constant": constant_weight, "2_minus_cos": weight_2_minus_cos, "1_minus_cos": weight_1_minus_cos}
 
 
@@ -43,7 +43,8 @@ WEIGHTS = {"constant": constant_weight, "2_minus_cos": weight_2_minus_cos, "1_mi
 class AgentConfig:
     """name: this agent; neighbours: the names it listens to; law: one of LAWS; n_bar: its
     body direction (unit, S2 law); weight: a WEIGHTS key, gain its c (1/s); rate_max (rad/s);
-    timeout_s, dwell_s, max_future_s (s); unit_tol: allowed | |q| - 1 |."""
+    timeout_s, dwell_s, max_future_s (s); unit_tol: allowed | |q| - 1 |; heading_lead_s (s):
+    law heading's psi_star = psi_i + heading_lead_s u_i."""
 
     name: str
     neighbours: tuple
@@ -56,6 +57,7 @@ class AgentConfig:
     dwell_s: float = 0.5
     max_future_s: float = 0.05
     unit_tol: float = 1e-3
+    heading_lead_s: float = 0.5
 
     def __post_init__(self):
         if self.law not in LAWS:
@@ -69,7 +71,7 @@ class AgentConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} = {v!r} must be > 0")
-        for name in ("dwell_s", "max_future_s", "unit_tol"):
+        for name in ("dwell_s", "max_future_s", "unit_tol", "heading_lead_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} = {v!r} must be >= 0")
@@ -153,6 +155,28 @@ class SyncAgent:
             self._in_use, self._changed_t = fresh, now
         return self._in_use
 
+    def heading_command(self, now: float) -> tuple | None:
+        """Heading law: (psi_star, psi_star') (rad, rad/s), or None without a fresh own attitude.
+        (3.3.16) on rotations about the vertical, from the measured headings: u_i = sum_j
+        w(|psi_ij|) sin(psi_ij), psi_ij = psi_j - psi_i (wrapped) -- invariant to a common turn
+        about e3, which gravity fixes for all. The agent's tps_controller flies yaw references
+        (the free input of 2.3), so the rate goes out as psi_star = psi_i + heading_lead_s u_i
+        with psi_star' = u_i: anchored to the measured heading, the reference cannot wind up
+        while the vehicle does not turn (on the ground, before the controller flies)."""
+        own = self._own
+        if own is None or now - own.t > self.cfg.timeout_s:
+            return None
+        use = self.active(now)
+        psi_i = heading(own.R)
+        rel = [wrap_angle(heading(self._samples[n].R) - psi_i) for n in use]
+        rate = sum(self._w(abs(x)) * math.sin(x) for x in rel)
+        lim = self.cfg.rate_max
+        self.diag.saturated = abs(rate) > lim
+        rate = min(max(rate, -lim), lim)
+        self.diag.neighbours = use
+        self.diag.angles_deg = {n: math.degrees(abs(x)) for n, x in zip(use, rel)}
+        return wrap_angle(psi_i + self.cfg.heading_lead_s * rate), rate
+
     def command(self, now: float) -> np.ndarray | None:
         """omega_i (rad/s, body) at ``now``, or None without a fresh own attitude."""
         own = self._own
@@ -184,9 +208,10 @@ def _specs():
                   'for)', REQUIRED),
         ParamSpec('neighbours', STRING_ARRAY, 'the agents it listens to: its row of the graph '
                   '(3.2.3); edges exist while their data is fresh', REQUIRED),
-        ParamSpec('law', STRING, 'kinematic_so3 ((3.3.16): complete synchronization from R_i^T R_j) '
-                  'or kinematic_s2 ((3.3.30): n_bar directions from R_i^T R_j n_bar_j)', 'kinematic_s2',
-                  choices=LAWS),
+        ParamSpec('law', STRING, 'kinematic_so3 ((3.3.16): complete synchronization from R_i^T R_j), '
+                  'kinematic_s2 ((3.3.30): n_bar directions from R_i^T R_j n_bar_j), both as body rates '
+                  'to the bridge; heading ((3.3.16) about the vertical): a yaw reference for the '
+                  "agent's tps_controller on yaw_reference", 'kinematic_s2', choices=LAWS),
         ParamSpec('n_bar', DOUBLE_ARRAY, 'the body direction to synchronize (unit, body FLU; '
                   'kinematic_s2); [0, 0, 1] = the thrust axis', [0.0, 0.0, 1.0], length=3),
         ParamSpec('weight', STRING, "per-edge weight w(theta) = gain * 1 ('constant'), gain (2 - cos "
@@ -195,7 +220,8 @@ def _specs():
         ParamSpec('gain', DOUBLE, 'the weights\' gain c (1/s)', 1.0, 1e-6, 100.0),
         ParamSpec('rate_max', DOUBLE, 'body-rate command saturation per axis (rad/s)', 1.0, 1e-3, 20.0),
         ParamSpec('thrust_n', DOUBLE, 'collective thrust sent with the rates (N; a stand carries the '
-                  'weight, a flying vehicle needs its hover thrust)', REQUIRED, 0.0, 1000.0),
+                  'weight, a flying vehicle needs its hover thrust; unused by law heading)', REQUIRED,
+                  0.0, 1000.0),
         ParamSpec('timeout_s', DOUBLE, 'an edge (and the own odometry) counts while its newest '
                   'sample is younger than this (s)', 0.2, 1e-3, 10.0),
         ParamSpec('dwell_s', DOUBLE, 'the neighbour set changes at most once per dwell_s (s; '
@@ -204,6 +230,8 @@ def _specs():
                   'dropped (s)', 0.05, 0.0, 10.0),
         ParamSpec('unit_tol', DOUBLE, 'allowed | |q| - 1 | of a quaternion, | |d| - 1 | of a '
                   'direction', 1e-3, 1e-9, 0.1),
+        ParamSpec('heading_lead_s', DOUBLE, "law heading: the yaw reference leads the measured heading "
+                  'by heading_lead_s times the law\'s rate (s)', 0.5, 0.0, 10.0),
         ParamSpec('odom_topic', STRING, "this agent's odometry (relative: in its namespace)", 'odom'),
         ParamSpec('neighbour_topic_format', STRING, 'where agent {agent} publishes its sync message '
                   '(absolute, the same on every machine)', '/{agent}/sync/attitude'),
@@ -224,7 +252,7 @@ def config_from(p: dict) -> AgentConfig:
     try:
         return AgentConfig(p['agent'], tuple(p['neighbours']), p['law'], tuple(p['n_bar']), p['weight'],
                            p['gain'], p['rate_max'], p['timeout_s'], p['dwell_s'], p['max_future_s'],
-                           p['unit_tol'])
+                           p['unit_tol'], p['heading_lead_s'])
     except ValueError as e:
         text = str(e)
         name = next((k for k in ('n_bar', 'neighbours', 'law', 'weight') if text.startswith(k)), 'agent')

@@ -8,7 +8,10 @@ setpoint for the agent's mavlink_bridge (``setpoint_path: rates``). Topics (docs
 * out: ``/<agent>/sync/attitude`` (geometry_msgs/PoseStamped, ``world``: orientation = R_i;
   **re-purposed position = R_i n_bar_i**, a unit direction), ``setpoint/thrust_rates``
   (TwistStamped, ``<ns>/base_link``: angular = omega_i, linear.z = ``thrust_n``; stamp = the
-  odometry's), ``/diagnostics`` (neighbours in use, angle to each, saturation, drops).
+  odometry's) -- or, law ``heading``, ``yaw_reference`` (geometry_msgs/Vector3Stamped,
+  **re-purposed x = psi_star (rad, ENU), y = its rate (rad/s)**) for the agent's
+  tps_controller (``yaw_reference_topic``) -- and ``/diagnostics`` (neighbours in use, angle
+  to each, saturation, drops).
 
 The stamps are the odometry's (mocap capture time), so agents on different machines compare
 samples of one clock; the relative attitudes are formed here, from the common world frame.
@@ -29,7 +32,7 @@ NODE_NAME = 'sync_agent'
 def make_node_class():
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from geometry_msgs.msg import PoseStamped, TwistStamped
+    from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
@@ -52,7 +55,11 @@ def make_node_class():
                 self.create_subscription(PoseStamped, fmt.format(agent=j),
                                          lambda m, j=j: self._on_neighbour(j, m), sensor_qos, raw=True)
             self.sync_pub = self.create_publisher(PoseStamped, fmt.format(agent=self.agent.cfg.name), sensor_qos)
-            self.setpoint_pub = self.create_publisher(TwistStamped, 'setpoint/thrust_rates', setpoint_qos)
+            self.heading = self.agent.cfg.law == 'heading'
+            if self.heading:      # a yaw reference for the agent's tps_controller
+                self.setpoint_pub = self.create_publisher(Vector3Stamped, 'yaw_reference', setpoint_qos)
+            else:
+                self.setpoint_pub = self.create_publisher(TwistStamped, 'setpoint/thrust_rates', setpoint_qos)
             self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos.reliable(10))
             self._pose_enc = cdr.PoseStampedEncoder(self.p['world_frame_id'])
             self._rate_enc = cdr.Vector6StampedEncoder(body)
@@ -80,6 +87,16 @@ def make_node_class():
             sec, ns = stamps.split_ns(m.stamp.ns)
             _, R, d = self.agent.own_message()
             self.sync_pub.publish(self._pose_enc.encode(sec, ns, d.tolist(), rot_to_quat(R).tolist()))
+            if self.heading:
+                ref = self.agent.heading_command(stamps.now_s(self))
+                if ref is not None:
+                    msg = Vector3Stamped()
+                    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, ns
+                    msg.header.frame_id = self.p['world_frame_id']
+                    msg.vector.x, msg.vector.y = float(ref[0]), float(ref[1])
+                    self.setpoint_pub.publish(msg)
+                    self._sent += 1
+                return
             omega = self.agent.command(stamps.now_s(self))
             if omega is not None:
                 self.setpoint_pub.publish(self._rate_enc.encode(sec, ns, self._thrust, omega.tolist()))

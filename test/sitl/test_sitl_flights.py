@@ -199,6 +199,28 @@ def test_six_attitude_stands_synchronize_and_survive_a_silent_neighbour(tmp_path
     assert result['mission']['completed']
 
 
+def test_three_hovering_quadrotors_align_their_headings(tmp_path, ros_env, console_script):
+    """sync_headings.yaml: each vehicle's sync_agent (law heading, from relative headings only)
+    drives its tps_controller's yaw reference (yaw_reference_topic) while it hovers: from 126 deg
+    apart to within 2 deg, measured while hovering (the fly step's end)."""
+    from tps_control.geometry import heading
+    from tps_sim_bridge.bags import extract
+    r, result, s, out = _fly(tmp_path, ros_env, console_script, SCENARIOS / 'sync_headings.yaml', vehicles=3)
+    assert r.returncode == 0, _explain(r, result)
+    fl = extract.load(out / 'bag')
+
+    def spread(t):
+        hs = [heading(o.R[min(int(np.searchsorted(o.stamp, t)), len(o.stamp) - 1)]) for o in fl.odom.values()]
+        return max(abs(np.degrees(np.remainder(a - b + np.pi, 2 * np.pi) - np.pi)) for a in hs for b in hs)
+
+    fly = next(st for st in result['mission']['vehicles']['uav1']['steps'] if st['step'] == 'fly')
+    first = min(o.stamp[0] for o in fl.odom.values())
+    print(f'SITL headings: {spread(first):.1f} deg at the start, {spread(fly["end_s"]):.2f} deg at the end '
+          f'of the hover')
+    assert spread(first) > 100.0 and spread(fly['end_s']) < 2.0
+    assert len(fl.odom) == 3 and all(ns in fl.sync for ns in ('/uav1', '/uav2', '/uav3'))
+
+
 def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):
     """The same flight in process, with what the SITL plant and mocap add that the thesis's
     Fig 2.10 leaves out: the scenario's attitude inner loop (2.5.26) with its k_theta_bar,

@@ -124,3 +124,50 @@ def test_six_agents_on_a_cycle_synchronize_through_their_messages_alone():
         omegas = [ag.command(t) for ag in agents]
         Rs = [R @ exp_so3(w * dt) for R, w in zip(Rs, omegas)]
     assert start > 20.0 and spread() < 0.5, (start, spread())
+
+
+def test_heading_law_aligns_headings_from_relative_headings_only():
+    """law heading: three agents (a complete graph) whose headings follow their references
+    through a yaw loop psi' = k (psi_star - psi) + psi_star' (k = 2 /s): they align; a common
+    turn about the vertical changes no rate; the reference stays psi + lead u (no wind-up)."""
+    from tps_control.geometry import rot_z
+    names = ("h1", "h2", "h3")
+    agents = [SyncAgent(AgentConfig(n, tuple(m for m in names if m != n), law="heading", rate_max=2.0,
+                                    dwell_s=0.0, heading_lead_s=0.5)) for n in names]
+
+    def feed(psi, t):
+        for ag, p in zip(agents, psi):
+            ag.own(t, rot_to_quat(rot_z(p)))
+            for n, q in zip(names, psi):
+                if n != ag.cfg.name:
+                    ag.neighbour(n, t, rot_to_quat(rot_z(q)), E3, t)
+        return [ag.heading_command(t) for ag in agents]
+
+    psi = [0.3, -1.2, 2.5]
+    refs = feed(psi, 0.0)
+    turned = feed([p + 1.0 for p in psi], 0.0)
+    assert np.allclose([r[1] for r in refs], [r[1] for r in turned], atol=1e-12)
+    assert max(abs(r[1]) for r in refs) > 0.1
+    for (ref, rate), p in zip(refs, psi):
+        assert math.isclose(math.remainder(ref - p - 0.5 * rate, 2 * math.pi), 0.0, abs_tol=1e-12)
+    t, dt = 0.0, 0.01
+    for _ in range(1500):
+        refs = feed(psi, t)
+        psi = [p + dt * (2.0 * math.remainder(r - p, 2 * math.pi) + rate) for p, (r, rate) in zip(psi, refs)]
+        t += dt
+    spread = max(abs(math.remainder(a - b, 2 * math.pi)) for a in psi for b in psi)
+    assert math.degrees(spread) < 0.5, psi
+
+
+def test_external_yaw_replaces_the_trajectory_yaw_while_fresh():
+    from tps_control.trajectories import ExternalYaw, Hover
+    base = Hover((1.0, 2.0, 3.0), yaw=0.4, yaw_rate=0.1)
+    t = ExternalYaw(base, timeout_s=0.5)
+    t.now(100.0)
+    s = t.sample(2.0)
+    assert np.allclose(s.yaw, (0.6, 0.1, 0.0)) and np.allclose(s.derivs[0], (1.0, 2.0, 3.0))   # none yet
+    t.reference(100.0, -1.0, 0.2)
+    t.now(100.25)
+    assert np.allclose(t.sample(2.0).yaw, (-1.0 + 0.05, 0.2, 0.0))                       # extrapolated
+    t.now(100.6)
+    assert np.allclose(t.sample(2.0).yaw, (0.6, 0.1, 0.0))                                # stale: the base's

@@ -46,6 +46,11 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
     _p("odom_topic", STRING, "vehicle odometry (nav_msgs/Odometry, pose world ENU, twist in the "
        "body frame)", "odom"),
     _p("load_odom_topic", STRING, "load odometry, used by load systems only", "/load/odom"),
+    _p("yaw_reference_topic", STRING, "'' = the trajectory's yaw; else a geometry_msgs/Vector3Stamped "
+       "topic whose x is the yaw reference psi_star (rad, ENU) and y its rate (rad/s), e.g. a "
+       "sync_agent's (law heading): while fresh it replaces the trajectory's yaw in every mode", ""),
+    _p("yaw_reference_timeout_s", DOUBLE, "an external yaw reference counts this long after its "
+       "stamp (then the trajectory's yaw again) (s)", 0.5, 1e-3, 10.0),
     _p("tracking_lost_topics", STRING_ARRAY, "std_msgs/Bool topics (reliable, transient_local); "
        "any True withholds the output", ["tracking_lost"]),
     _p("world_frame", STRING, "expected header.frame_id of every odometry", "world"),
