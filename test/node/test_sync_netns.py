@@ -58,7 +58,7 @@ def _spread(n, agents):
 
 
 def _last(proc):
-    lines = [ln for ln in proc.output_so_far().splitlines() if ln.startswith('{')]
+    lines = [ln for ln in proc.output_so_far().splitlines() if ln.startswith('{"t"')]
     return json.loads(lines[-1]) if lines else None
 
 

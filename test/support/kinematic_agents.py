@@ -6,7 +6,8 @@ For each agent (name:roll,pitch,yaw rad) it publishes ``/<a>/odom`` (nav_msgs/Od
 = the wall clock, the ROS default) at 100 Hz, integrates the newest ``/<a>/setpoint/thrust_rates``
 body rates (TwistStamped angular; 0 before one arrives or when older than 0.2 s), and prints
 a JSON line every 0.25 s: {"t": wall s, "n": {agent: R e3}, "neighbours": {agent: [...]}} (the
-sync agents' /diagnostics). ``--kick-at T r,p,y``: at wall time T (unix s) every agent here is
+sync agents' /diagnostics); at the end one line {"latency_s": {agent: sorted list}}: per
+setpoint, its arrival (wall) minus the odometry stamp it answers. ``--kick-at T r,p,y``: at wall time T (unix s) every agent here is
 turned by one common rotation (a disturbance of the whole group). Used by
 test/node/test_sync_netns.py, where the agents of two network namespaces cannot be watched
 from outside.
@@ -40,7 +41,7 @@ def main(argv=None) -> int:
         k = args.index('--kick-at')
         kick = (float(args[k + 1]), [float(x) for x in args[k + 2].split(',')])
         args = args[:k] + args[k + 3:]
-    R, omega, pubs, neighbours = {}, {}, {}, {}
+    R, omega, pubs, neighbours, latency = {}, {}, {}, {}, {}
     rclpy.init()
     node = rclpy.create_node('kinematic_agents')
     for spec in args:
@@ -48,10 +49,13 @@ def main(argv=None) -> int:
         R[name] = rot_from_rpy(*(float(x) for x in rpy.split(',')))
         omega[name] = (np.zeros(3), -1.0)
         pubs[name] = node.create_publisher(Odometry, f'/{name}/odom', qos.sensor(5))
-        node.create_subscription(TwistStamped, f'/{name}/setpoint/thrust_rates',
-                                 lambda m, n=name: omega.__setitem__(
-                                     n, (np.array((m.twist.angular.x, m.twist.angular.y, m.twist.angular.z)),
-                                         time.monotonic())), qos.sensor(5))
+        latency[name] = []
+
+        def on_rates(m, n=name):
+            omega[n] = (np.array((m.twist.angular.x, m.twist.angular.y, m.twist.angular.z)), time.monotonic())
+            latency[n].append(time.time() - (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec))
+
+        node.create_subscription(TwistStamped, f'/{name}/setpoint/thrust_rates', on_rates, qos.sensor(5))
 
     def on_diag(m):
         for st in m.status:
@@ -91,6 +95,7 @@ def main(argv=None) -> int:
                 print(json.dumps({'t': time.time(), 'n': {a: (R[a] @ np.array((0.0, 0.0, 1.0))).tolist() for a in R},
                                   'neighbours': neighbours}), flush=True)
     finally:
+        print(json.dumps({'latency_s': {a: sorted(v) for a, v in latency.items()}}), flush=True)
         node.destroy_node()
         rclpy.shutdown()
     return 0
