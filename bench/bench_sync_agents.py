@@ -42,7 +42,11 @@ def run(k: int, seconds: float, domain: int) -> dict:
     for a in agents:
         a.terminate()
     for a in agents:
-        a.wait(timeout=20)
+        try:
+            a.wait(timeout=20)
+        except subprocess.TimeoutExpired:      # an overloaded agent may not get to its signal
+            a.kill()
+            a.wait()
     last = [ln for ln in plant.stdout.splitlines() if ln.startswith('{"latency_s"')][-1]
     lat = json.loads(last)['latency_s']
     skip = int(3.0 / PERIOD_S)                 # start-up: discovery

@@ -17,6 +17,11 @@
     dwell_s: 0.5
     max_future_s: 0.05
     heading_lead_s: 0.5                # law heading: psi_star = psi + lead * rate
+    distance: linear                   # torque laws (3.4.34): f = gamma s on every edge
+    distance_gamma: 1.0
+    k_omega: 1.0
+    sigma_x: 1.0
+    inertia: [0.0347563, 0.0458929, 0.0977]   # IRIS principal moments (torque_s2_constrained)
     unit_tol: 0.001
     odom_topic: odom
     neighbour_topic_format: /{agent}/sync/attitude

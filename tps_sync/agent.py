@@ -34,8 +34,11 @@ import numpy as np
 from tps_control.geometry import heading, quat_to_rot, wrap_angle
 from tps_sync.kinematic import (constant_weight, s2_rates, so3_rates, unit, vector_angle, rotation_angle,
                                 weight_1_minus_cos, weight_2_minus_cos)
+from tps_sync.torque import is_principal_axis, linear, s2_torque, tan_squared
 
-LAWS = ("kinematic_so3", "kinematic_s2", "heading")
+LAWS = ("kinematic_so3", "kinematic_s2", "heading", "torque_s2", "torque_s2_constrained")
+TORQUE_LAWS = ("torque_s2", "torque_s2_constrained")
+DISTANCES = ("linear", "tan_squared")
 WEIGHTS = {"constant": constant_weight, "2_minus_cos": weight_2_minus_cos, "1_minus_cos": weight_1_minus_cos}
 
 
@@ -44,7 +47,10 @@ class AgentConfig:
     """name: this agent; neighbours: the names it listens to; law: one of LAWS; n_bar: its
     body direction (unit, S2 law); weight: a WEIGHTS key, gain its c (1/s); rate_max (rad/s);
     timeout_s, dwell_s, max_future_s (s); unit_tol: allowed | |q| - 1 |; heading_lead_s (s):
-    law heading's psi_star = psi_i + heading_lead_s u_i."""
+    law heading's psi_star = psi_i + heading_lead_s u_i; torque laws (3.4.34) / (3.4.39): every
+    edge's distance (DISTANCES) with its gamma, k_omega and sigma_x of the saturated damping,
+    rate_max then the torque bound per axis (N m); inertia (principal moments, body axes): the
+    constrained law needs n_bar on a principal axis (3.4.40)."""
 
     name: str
     neighbours: tuple
@@ -58,6 +64,11 @@ class AgentConfig:
     max_future_s: float = 0.05
     unit_tol: float = 1e-3
     heading_lead_s: float = 0.5
+    distance: str = "linear"
+    distance_gamma: float = 1.0
+    k_omega: float = 1.0
+    sigma_x: float = 1.0
+    inertia: tuple = ()
 
     def __post_init__(self):
         if self.law not in LAWS:
@@ -67,7 +78,16 @@ class AgentConfig:
         if self.name in self.neighbours or len(set(self.neighbours)) != len(self.neighbours):
             raise ValueError(f"neighbours {list(self.neighbours)}: distinct agents other than {self.name!r}")
         object.__setattr__(self, "n_bar", tuple(unit("n_bar", self.n_bar).tolist()))
-        for name in ("gain", "rate_max", "timeout_s"):
+        if self.distance not in DISTANCES:
+            raise ValueError(f"distance {self.distance!r}: one of {', '.join(DISTANCES)}")
+        if self.law == "torque_s2_constrained":
+            if len(self.inertia) != 3 or not all(math.isfinite(x) and x > 0 for x in self.inertia):
+                raise ValueError(f"inertia {list(self.inertia)}: the constrained law needs the three principal "
+                                 "moments (kg m^2) to check n_bar")
+            if not is_principal_axis(np.diag(self.inertia), self.n_bar, 1e-6):
+                raise ValueError(f"n_bar {list(self.n_bar)} is not a principal axis of inertia "
+                                 f"{list(self.inertia)}: the constrained law (3.4.39) needs J n_bar = lambda n_bar")
+        for name in ("gain", "rate_max", "timeout_s", "distance_gamma", "k_omega", "sigma_x"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} = {v!r} must be > 0")
@@ -177,6 +197,25 @@ class SyncAgent:
         self.diag.angles_deg = {n: math.degrees(abs(x)) for n, x in zip(use, rel)}
         return wrap_angle(psi_i + self.cfg.heading_lead_s * rate), rate
 
+    def torque_command(self, now: float, omega_body) -> np.ndarray | None:
+        """Torque laws: T_i (N m, body) of (3.4.34) (or (3.4.39), ``torque_s2_constrained``) from
+        h_ij = R_i^T R_j n_bar_j and the body rate omega_i (the odometry's), clipped to rate_max
+        per axis; None without a fresh own attitude."""
+        own = self._own
+        w = np.asarray(omega_body, dtype=float)
+        if own is None or now - own.t > self.cfg.timeout_s or w.shape != (3,) or not np.all(np.isfinite(w)):
+            return None
+        use = self.active(now)
+        h = [own.R.T @ self._samples[n].direction for n in use]
+        f = (linear if self.cfg.distance == "linear" else tan_squared)(self.cfg.distance_gamma)
+        T = s2_torque(self.n_bar, h, w, [f] * len(h), self.cfg.k_omega, self.cfg.sigma_x,
+                      constrained=self.cfg.law == "torque_s2_constrained")
+        lim = self.cfg.rate_max
+        self.diag.neighbours = use
+        self.diag.angles_deg = {n: math.degrees(vector_angle(self.n_bar, x)) for n, x in zip(use, h)}
+        self.diag.saturated = bool(np.any(np.abs(T) > lim))
+        return np.clip(T, -lim, lim)
+
     def command(self, now: float) -> np.ndarray | None:
         """omega_i (rad/s, body) at ``now``, or None without a fresh own attitude."""
         own = self._own
@@ -218,7 +257,8 @@ def _specs():
                   "theta) ('2_minus_cos') or gain (1 - cos theta) ('1_minus_cos') (Fig 3.9)",
                   'constant', choices=tuple(WEIGHTS)),
         ParamSpec('gain', DOUBLE, 'the weights\' gain c (1/s)', 1.0, 1e-6, 100.0),
-        ParamSpec('rate_max', DOUBLE, 'body-rate command saturation per axis (rad/s)', 1.0, 1e-3, 20.0),
+        ParamSpec('rate_max', DOUBLE, 'command saturation per axis: body rate (rad/s), or torque '
+                  '(N m) for the torque laws', 1.0, 1e-3, 20.0),
         ParamSpec('thrust_n', DOUBLE, 'collective thrust sent with the rates (N; a stand carries the '
                   'weight, a flying vehicle needs its hover thrust; unused by law heading)', REQUIRED,
                   0.0, 1000.0),
@@ -232,6 +272,15 @@ def _specs():
                   'direction', 1e-3, 1e-9, 0.1),
         ParamSpec('heading_lead_s', DOUBLE, "law heading: the yaw reference leads the measured heading "
                   'by heading_lead_s times the law\'s rate (s)', 0.5, 0.0, 10.0),
+        ParamSpec('distance', STRING, "torque laws: every edge's distance f (Definition 3.4.8): "
+                  "'linear' gamma s or 'tan_squared' gamma s / (2 - s)", 'linear', choices=DISTANCES),
+        ParamSpec('distance_gamma', DOUBLE, "torque laws: the distance's gamma (N m)", 1.0, 1e-6, 1000.0),
+        ParamSpec('k_omega', DOUBLE, 'torque laws: k of the damping sigma(omega) (3.4.34) (N m s / rad '
+                  'per unit of sigma_x)', 1.0, 1e-6, 1000.0),
+        ParamSpec('sigma_x', DOUBLE, 'torque laws: sigma_x of the saturation (rad/s)', 1.0, 1e-6, 1000.0),
+        ParamSpec('inertia', DOUBLE_ARRAY, 'principal moments of inertia (kg m^2, body axes); needed by '
+                  'torque_s2_constrained to check that n_bar is a principal axis (3.4.40)',
+                  [1.0, 1.0, 1.0], length=3),
         ParamSpec('odom_topic', STRING, "this agent's odometry (relative: in its namespace)", 'odom'),
         ParamSpec('neighbour_topic_format', STRING, 'where agent {agent} publishes its sync message '
                   '(absolute, the same on every machine)', '/{agent}/sync/attitude'),
@@ -252,8 +301,10 @@ def config_from(p: dict) -> AgentConfig:
     try:
         return AgentConfig(p['agent'], tuple(p['neighbours']), p['law'], tuple(p['n_bar']), p['weight'],
                            p['gain'], p['rate_max'], p['timeout_s'], p['dwell_s'], p['max_future_s'],
-                           p['unit_tol'], p['heading_lead_s'])
+                           p['unit_tol'], p['heading_lead_s'], p['distance'], p['distance_gamma'],
+                           p['k_omega'], p['sigma_x'], tuple(p['inertia']))
     except ValueError as e:
         text = str(e)
-        name = next((k for k in ('n_bar', 'neighbours', 'law', 'weight') if text.startswith(k)), 'agent')
+        name = next((k for k in ('n_bar', 'neighbours', 'law', 'weight', 'distance', 'inertia')
+                     if text.startswith(k)), 'agent')
         raise ConfigError(name, text) from None

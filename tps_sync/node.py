@@ -8,7 +8,9 @@ setpoint for the agent's mavlink_bridge (``setpoint_path: rates``). Topics (docs
 * out: ``/<agent>/sync/attitude`` (geometry_msgs/PoseStamped, ``world``: orientation = R_i;
   **re-purposed position = R_i n_bar_i**, a unit direction), ``setpoint/thrust_rates``
   (TwistStamped, ``<ns>/base_link``: angular = omega_i, linear.z = ``thrust_n``; stamp = the
-  odometry's) -- or, law ``heading``, ``yaw_reference`` (geometry_msgs/Vector3Stamped,
+  odometry's) -- or, torque laws, ``torque_command`` (WrenchStamped, ``<ns>/base_link``:
+  torque = T_i, force = 0; the SIL plant's torque input, ``torque_topic_format``) -- or, law
+  ``heading``, ``yaw_reference`` (geometry_msgs/Vector3Stamped,
   **re-purposed x = psi_star (rad, ENU), y = its rate (rad/s)**) for the agent's
   tps_controller (``yaw_reference_topic``) -- and ``/diagnostics`` (neighbours in use, angle
   to each, saturation, drops).
@@ -32,14 +34,14 @@ NODE_NAME = 'sync_agent'
 def make_node_class():
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+    from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
     from tps_control.geometry import rot_to_quat
     from tps_shell import qos
     from tps_shell.ros_params import load
-    from tps_sync.agent import SPECS, SyncAgent, config_from
+    from tps_sync.agent import SPECS, TORQUE_LAWS, SyncAgent, config_from
 
     sensor_qos, setpoint_qos = qos.sensor(5), qos.sensor(1)
 
@@ -56,8 +58,11 @@ def make_node_class():
                                          lambda m, j=j: self._on_neighbour(j, m), sensor_qos, raw=True)
             self.sync_pub = self.create_publisher(PoseStamped, fmt.format(agent=self.agent.cfg.name), sensor_qos)
             self.heading = self.agent.cfg.law == 'heading'
+            self.torque = self.agent.cfg.law in TORQUE_LAWS
             if self.heading:      # a yaw reference for the agent's tps_controller
                 self.setpoint_pub = self.create_publisher(Vector3Stamped, 'yaw_reference', setpoint_qos)
+            elif self.torque:     # the plant's torque input (ArduPilot has none)
+                self.setpoint_pub = self.create_publisher(WrenchStamped, 'torque_command', setpoint_qos)
             else:
                 self.setpoint_pub = self.create_publisher(TwistStamped, 'setpoint/thrust_rates', setpoint_qos)
             self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos.reliable(10))
@@ -95,6 +100,12 @@ def make_node_class():
                     msg.header.frame_id = self.p['world_frame_id']
                     msg.vector.x, msg.vector.y = float(ref[0]), float(ref[1])
                     self.setpoint_pub.publish(msg)
+                    self._sent += 1
+                return
+            if self.torque:
+                T = self.agent.torque_command(stamps.now_s(self), m.angular)
+                if T is not None:
+                    self.setpoint_pub.publish(self._rate_enc.encode(sec, ns, (0.0, 0.0, 0.0), T.tolist()))
                     self._sent += 1
                 return
             omega = self.agent.command(stamps.now_s(self))

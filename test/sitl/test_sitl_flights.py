@@ -199,6 +199,35 @@ def test_six_attitude_stands_synchronize_and_survive_a_silent_neighbour(tmp_path
     assert result['mission']['completed']
 
 
+def test_ten_stands_synchronize_with_the_torque_law_through_the_plant_torque_input(tmp_path, ros_env, console_script):
+    """sync_ten_stands_torque.yaml: Fig 3.19's graph, (3.4.34) per agent, the torques straight
+    to the plant's torque input (no autopilot: ArduPilot has none). The thrust axes align from
+    40-48 deg apart (the first messages may see some already turning); every torque sent stays
+    within the bound (3.4.35), k sigma_x + sum of gamma over the agent's edges (at most three)."""
+    from tps_sim_bridge.bags import io as bio
+    r, result, s, out = _fly(tmp_path, ros_env, console_script, SCENARIOS / 'sync_ten_stands_torque.yaml',
+                             vehicles=10)
+    assert r.returncode == 0, _explain(r, result)
+    di = s['synchronization']['directions']
+    assert len(di['agents']) == 10 and di['initial_max_deg'] > 30.0 and di['final_max_deg'] < 2.0, di
+    scn = yaml.safe_load((SCENARIOS / 'sync_ten_stands_torque.yaml').read_text())
+    p = scn['nodes']['sync']['parameters']
+    edges = {v['name']: len(v['nodes']['sync']['parameters']['neighbours']) for v in scn['vehicles']}
+    worst = {}
+    for rec in bio.read(out / 'bag'):
+        if rec.topic.endswith('/torque_command'):
+            t = rec.decode().wrench.torque
+            a = rec.topic.split('/')[1]
+            worst[a] = max(worst.get(a, 0.0), float(np.linalg.norm((t.x, t.y, t.z))))
+    assert len(worst) == 10
+    for a, w in worst.items():
+        bound = p['k_omega'] * p['sigma_x'] + edges[a] * p['distance_gamma']
+        assert w <= bound + 1e-9, (a, w, bound)
+    print(f'SITL ten stands, torque law: {di["initial_max_deg"]:.1f} -> {di["final_max_deg"]:.2f} deg; largest '
+          f'torque {max(worst.values()):.3f} N m (bound of the busiest agent '
+          f'{p["k_omega"] * p["sigma_x"] + 3 * p["distance_gamma"]:.2f})')
+
+
 def test_three_hovering_quadrotors_align_their_headings(tmp_path, ros_env, console_script):
     """sync_headings.yaml: each vehicle's sync_agent (law heading, from relative headings only)
     drives its tps_controller's yaw reference (yaw_reference_topic) while it hovers: from 126 deg

@@ -28,11 +28,15 @@ def test_every_scenario_loads_and_builds(path):
     ports = {p: 40000 + i for i, p in enumerate(sc.link_names(scn))}
     specs = sc.build_nodes(scn, REPO, ports)
     by_exe = {s.executable: s for s in specs}
-    plant, bridge = by_exe['sil_plant'], by_exe['mavlink_bridge']
+    plant = by_exe['sil_plant']
     bridges = [s for s in specs if s.executable == 'mavlink_bridge']
     # the MAVLink wiring: the plant sends each vehicle's link to the port its bridge listens on
     outs = plant.parameters.get('mavlink.udp_outs') or [plant.parameters['mavlink.udp_out']]
     assert outs == [f'127.0.0.1:{40000 + i}' for i in range(len(scn.vehicle_names))]
+    if not bridges:                  # the torque stands: the plant's torque input, no autopilot in the loop
+        assert plant.parameters['torque_topic_format'] and plant.parameters['system'] == 'attitude_stand'
+        return
+    bridge = bridges[0]
     assert [b.parameters['connection.url'] for b in bridges] == [f'udpin:{o}' for o in outs]
     assert [b.namespace for b in bridges] == [f'/{v}' for v in scn.vehicle_names]
     assert plant.parameters['mavlink.tcp_port'] == 0

@@ -90,7 +90,10 @@ def test_bad_configuration_is_refused_by_name():
     with pytest.raises(ValueError, match="neighbours"):
         AgentConfig("a1", ("a1",))
     with pytest.raises(ValueError, match="law"):
-        AgentConfig("a1", ("a2",), law="torque_s2")
+        AgentConfig("a1", ("a2",), law="torque_so3")
+    with pytest.raises(ValueError, match="not a principal axis"):
+        AgentConfig("a1", ("a2",), law="torque_s2_constrained", n_bar=(0.6, 0.0, 0.8), inertia=(1.0, 2.0, 3.0))
+    AgentConfig("a1", ("a2",), law="torque_s2_constrained", n_bar=(0.0, 0.0, 1.0), inertia=(1.0, 2.0, 3.0))
 
 
 def test_six_agents_on_a_cycle_synchronize_through_their_messages_alone():
@@ -171,3 +174,24 @@ def test_external_yaw_replaces_the_trajectory_yaw_while_fresh():
     assert np.allclose(t.sample(2.0).yaw, (-1.0 + 0.05, 0.2, 0.0))                       # extrapolated
     t.now(100.6)
     assert np.allclose(t.sample(2.0).yaw, (0.6, 0.1, 0.0))                                # stale: the base's
+
+
+@pytest.mark.parametrize("law", ["torque_s2", "torque_s2_constrained"])
+def test_torque_laws_are_3_4_34_and_3_4_39_of_the_relative_directions(law):
+    from tps_sync import linear, s2_torque
+    rng = np.random.default_rng(5)
+    R1, R2, R3 = (exp_so3(rng.normal(size=3) * 0.5) for _ in range(3))
+    w = np.array((0.3, -0.2, 0.4))
+    kw = dict(law=law, rate_max=100.0, dwell_s=0.0, distance_gamma=2.0, k_omega=3.0, sigma_x=0.5,
+              inertia=(1.0, 2.0, 3.0))
+    a = _agent(**kw)
+    _feed(a, R1, {"a2": R2, "a3": R3})
+    T = a.torque_command(1.0, w)
+    expected = s2_torque(E3, [R1.T @ R2 @ E3, R1.T @ R3 @ E3], w, [linear(2.0)] * 2, 3.0, 0.5,
+                         constrained=law == "torque_s2_constrained")
+    assert np.allclose(T, expected, atol=1e-12) and np.linalg.norm(T) > 0.1
+    Q = exp_so3(np.array((0.7, 0.1, -1.3)))
+    b = _agent(**kw)
+    _feed(b, Q @ R1, {"a2": Q @ R2, "a3": Q @ R3})
+    assert np.allclose(b.torque_command(1.0, w), T, atol=1e-9)       # body rates are body quantities
+    assert a.torque_command(1.0, (math.nan, 0.0, 0.0)) is None         # a bad rate: no command

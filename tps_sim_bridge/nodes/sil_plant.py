@@ -11,6 +11,9 @@ Publishes (names relative to the node namespace unless absolute):
 * ``mocap.topic_format`` (default ``/mocap/{body}/pose``) geometry_msgs/PoseStamped per body,
   frame ``world_frame_id``, stamp = capture time (sim), published at capture + latency
   (best effort, keep last 10);
+* with ``torque_topic_format`` (e.g. ``/{vehicle}/torque_command``) it subscribes one
+  geometry_msgs/WrenchStamped per vehicle: the plant's torque input (body torque, stamp =
+  the mocap frame answered), replacing the emulated inner loops' torque while fresh;
 * ``ground_truth_topic_format`` (default ``/{body}/ground_truth``) nav_msgs/Odometry at each
   capture instant, exact pose; twist (vehicle only; zero for other bodies) in the child
   frame ``{body}/base_link`` (FLU), as Odometry defines it (best effort, keep last 10).
@@ -69,12 +72,24 @@ def make_node_class():
             self._truth_enc = {body: cdr.OdometryEncoder(frame, f'{body}/base_link')
                                for body in self.plant.mocap.bodies}
             self._truth_subs = {}
+            if self.p['torque_topic_format']:      # the plant's own torque input (not ArduPilot's)
+                from geometry_msgs.msg import WrenchStamped
+                for v in self.plant.vehicles:
+                    self.create_subscription(WrenchStamped, self.p['torque_topic_format'].format(vehicle=v.name),
+                                             lambda m, v=v: self._on_torque(v, m), sensor_qos, raw=True)
             self._next_clock = self.plant.t
             self._events_seen = [0] * len(self.plant.vehicles)
 
         def _build_plant(self):
             from tps_sim_bridge.sil.world_build import build_plant
             return build_plant(self.p)
+
+        def _on_torque(self, vehicle, raw):
+            m = cdr.decode_vector6_stamped(raw)
+            try:
+                vehicle.external_torque(m.stamp.ns * 1e-9, m.second, self.plant.t)
+            except ValueError as e:
+                self.get_logger().warning(f'torque input {vehicle.name}: dropped: {e}')
 
         # -- publishing -------------------------------------------------------------
         @staticmethod
@@ -198,6 +213,12 @@ def _wait_for_chain(node, executor, signals) -> None:
                     f'last navigation {ls.last_navigation:.3f} s); free-running until the chain '
                     f'answers again ({ls.counts["timeouts"]} timeouts)')
             return
+        if node.p['torque_topic_format']:
+            # the answers come over DDS too (the torque input): hand the wait to the executor,
+            # which handles one callback per spin -- ten stands answer ten per frame
+            executor.spin_once(timeout_sec=min(0.002, max(0.0, deadline - now)))
+            plant.receive(plant.t)
+            continue
         wait_any([v.link for v in plant.vehicles], min(deadline, next_spin) - now)
         plant.receive(plant.t)
         if time.monotonic() >= next_spin:

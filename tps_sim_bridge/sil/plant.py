@@ -87,6 +87,31 @@ class SilVehicle:
         self.chain_latency_s: deque = deque(maxlen=100_000)   # sample out -> its setpoint in
         self._seq = 0
         self.dt_ap = None
+        self.torque_timeout_s = 0.2
+        self._external = None            # (stamp s, torque) from the plant's torque input
+        self._held_torque: list = []     # (apply at, seq, (stamp, torque)) under lock-step
+
+    def external_torque(self, stamp_s: float, torque, t: float) -> None:
+        """A body torque (N m, FLU) for this vehicle on the plant's torque input, computed from
+        the mocap frame of ``stamp_s``: it replaces the inner loops' torque while younger than
+        torque_timeout_s (ArduPilot has no torque interface: this is the plant's own input, for
+        stands and torque laws). Under lock-step it is the chain's answer to that frame and is
+        applied at capture + delay, like a MAVLink setpoint."""
+        tau = np.asarray(torque, dtype=float)
+        if tau.shape != (3,) or not np.all(np.isfinite(tau)) or not math.isfinite(stamp_s):
+            raise ValueError(f"external torque {torque!r} at {stamp_s!r}: three finite numbers and a finite stamp")
+        ms = int(math.floor(stamp_s * 1000.0 + 0.5)) & 0xFFFFFFFF
+        out = self._out_wall.pop(ms, None)
+        if out is not None:
+            self.chain_latency_s.append(self.wall_clock() - out)
+        ls = self.lockstep
+        if ls is not None:
+            due = ls.setpoint(ms, t)
+            if due is not None and due > t + 1e-9:
+                heapq.heappush(self._held_torque, (due, self._seq, (float(stamp_s), tau)))
+                self._seq += 1
+                return
+        self._external = (float(stamp_s), tau)
 
     def truth(self) -> VehicleTruth:
         s = self.backend.vehicle()
@@ -156,6 +181,10 @@ class SilVehicle:
             self.thrust = self.thrust_map.force(throttle, float(cop.params["MOT_THST_EXPO"]))
             self.torque = self.inner.update(dt_ap, est.R, est.omega, R_d=d.R_d, omega_d=d.omega_d,
                                             integrate=not est.on_ground)
+        while self._held_torque and self._held_torque[0][0] <= t + 1e-9:
+            self._external = heapq.heappop(self._held_torque)[2]
+        if self._external is not None and t - self._external[0] <= self.torque_timeout_s:
+            self.torque = self._external[1]
         self._send_outbox(t)
         for name in self.telemetry.due(t):
             self._send(*Telemetry.build(name, t, cop, self.battery_state()))

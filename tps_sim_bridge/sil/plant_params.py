@@ -132,6 +132,12 @@ SPECS = (
               'vehicle_names (rad, R = Rz(yaw) Ry(pitch) Rx(roll), ENU/FLU; [] = level at '
               'vehicle.initial_yaw); a tilted vehicle on the ground is refused by the physics, on a '
               'stand it is the start of an attitude experiment', []),
+    ParamSpec('torque_topic_format', STRING, "the plant's torque input: geometry_msgs/WrenchStamped "
+              "per vehicle ({vehicle} = its name; torque = body torque N m FLU, stamp = the mocap "
+              "frame it answers), replacing the emulated inner loops' torque while fresh -- for "
+              "stands and torque laws, not ArduPilot (which has no torque input); '' = none", ''),
+    ParamSpec('torque_timeout_s', DOUBLE, 'a torque on the torque input counts this long after its '
+              'stamp (sim s)', 0.2, 1e-3, 10.0),
     ParamSpec('mavlink.udp_outs', STRING_ARRAY, "per vehicle of vehicle_names, its 'host:port' "
               "ground-station UDP link (the SITL runner gives each vehicle's bridge one); [] = none", []),
     ParamSpec('vehicle.initial_positions', DOUBLE_ARRAY, 'initial positions, x y z per vehicle '
@@ -160,6 +166,8 @@ def check(p: dict) -> dict:
     for name in ('mocap.topic_format', 'ground_truth_topic_format'):
         if '{body}' not in p[name]:
             raise ConfigError(name, "must contain '{body}'")
+    if p['torque_topic_format'] and '{vehicle}' not in p['torque_topic_format']:
+        raise ConfigError('torque_topic_format', "must contain '{vehicle}' (or be '')")
     if not p['vehicle_name'] or '/' in p['vehicle_name']:
         raise ConfigError('vehicle_name', f"{p['vehicle_name']!r} must be a non-empty name")
     names = list(p['vehicle_names']) or [p['vehicle_name']]

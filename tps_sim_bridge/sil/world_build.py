@@ -79,6 +79,8 @@ def build_plant(p: dict, make_link=None) -> SilPlant:
         position_noise_m=p['mocap.position_noise_m'], attitude_noise_rad=p['mocap.attitude_noise_rad'],
         dropout_prob=p['mocap.dropout_prob'], occlusions=p['mocap.occlusions'], seed=p['seed']),
         bodies, t0=world.t)
+    for v in vehicles:
+        v.torque_timeout_s = p['torque_timeout_s']
     return SilPlant(world, vehicles, mocap, p['physics_rate_hz'], p['autopilot_rate_hz'])
 
 
