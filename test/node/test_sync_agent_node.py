@@ -103,6 +103,8 @@ def test_bad_parameters_are_named(ros_env):
     with pytest.raises(ConfigError, match='n_bar'):
         _build(ros_env, 'n_bar:=[0.0, 0.0, 2.0]')
     with pytest.raises(ConfigError, match='law'):
-        _build(ros_env, 'law:=torque_s2')
+        _build(ros_env, 'law:=torque_so3')
+    with pytest.raises(ConfigError, match='n_bar'):     # (3.4.40): not a principal axis of inertia
+        _build(ros_env, 'law:=torque_s2_constrained', 'n_bar:=[0.6, 0.0, 0.8]', 'inertia:=[1.0, 2.0, 3.0]')
     with pytest.raises(ConfigError, match='neighbours'):
         _build(ros_env, 'neighbours:=[a1]')
