@@ -50,7 +50,7 @@ def run(k: int, seconds: float, domain: int) -> dict:
     last = [ln for ln in plant.stdout.splitlines() if ln.startswith('{"latency_s"')][-1]
     lat = json.loads(last)['latency_s']
     skip = int(3.0 / PERIOD_S)                 # start-up: discovery
-    delays = sorted(d for v in lat.values() for d in v[skip:] if True)
+    delays = sorted(d for v in lat.values() for d in v[skip:])
     n = len(delays)
     late = sum(d > PERIOD_S for d in delays)
     return {'k': k, 'commands': n, 'late_pct': 100.0 * late / max(n, 1),

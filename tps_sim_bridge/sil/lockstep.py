@@ -44,7 +44,8 @@ class LockStepConfig:
                 raise ValueError(f"lock_step.{name} must be > 0, got {v!r}")
 
 
-def _ms(t: float) -> int:
+def ms_tag(t: float) -> int:
+    """A stamp (s) as the ms tag a setpoint carries in time_boot_ms (mod 2^32)."""
     return int(math.floor(t * 1000.0 + 0.5)) & 0xFFFFFFFF
 
 
@@ -66,7 +67,7 @@ class LockStep:
     def sample_out(self, stamp: float) -> None:
         """The vehicle's sample of the frame captured at ``stamp`` went out: answers may name it
         (its other bodies may follow a step later, or not at all)."""
-        self.recent.append((_ms(stamp), stamp))
+        self.recent.append((ms_tag(stamp), stamp))
 
     def published(self, stamp: float) -> None:
         """Every body of the frame captured at ``stamp`` went out: it is expected."""

@@ -32,7 +32,7 @@ from tps_sim_bridge.autopilot.copter import (MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SE
                                              MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, Copter, VehicleTruth)
 from tps_sim_bridge.autopilot.inner_loops import AttitudeRateController, ThrustMap, angle_boost
 from tps_sim_bridge.autopilot.telemetry import MSG_IDS, Telemetry
-from tps_sim_bridge.sil.lockstep import LockStep
+from tps_sim_bridge.sil.lockstep import LockStep, ms_tag
 from tps_sim_bridge.sil.simulated_mocap import SimulatedMocap
 
 # setpoints whose time_boot_ms the bridge fills with the capture stamp they were computed from
@@ -80,16 +80,14 @@ class SilVehicle:
         self.torque = np.zeros(3)
         self.demand = None
         self.lockstep = lockstep
-        self._held: list = []      # (apply at, seq, setpoint) under lock-step
+        self._held: list = []      # (apply at, seq, apply(t)) of answers the lock-step holds
         self._partial: dict = {}   # capture stamp -> bodies delivered so far (lock-step)
         self.wall_clock = wall_clock
         self._out_wall: dict = {}  # ms tag of a vehicle sample -> wall time it was handed out
         self.chain_latency_s: deque = deque(maxlen=100_000)   # sample out -> its setpoint in
         self._seq = 0
-        self.dt_ap = None
         self.torque_timeout_s = 0.2
         self._external = None            # (stamp s, torque) from the plant's torque input
-        self._held_torque: list = []     # (apply at, seq, (stamp, torque)) under lock-step
 
     def external_torque(self, stamp_s: float, torque, t: float) -> None:
         """A body torque (N m, FLU) for this vehicle on the plant's torque input, computed from
@@ -100,18 +98,22 @@ class SilVehicle:
         tau = np.asarray(torque, dtype=float)
         if tau.shape != (3,) or not np.all(np.isfinite(tau)) or not math.isfinite(stamp_s):
             raise ValueError(f"external torque {torque!r} at {stamp_s!r}: three finite numbers and a finite stamp")
-        ms = int(math.floor(stamp_s * 1000.0 + 0.5)) & 0xFFFFFFFF
+        self._answered(ms_tag(stamp_s), t, lambda _t, e=(float(stamp_s), tau): setattr(self, "_external", e))
+
+    def _answered(self, ms: int, t: float, apply) -> None:
+        """The chain's answer to the frame tagged ``ms`` (a setpoint's time_boot_ms, a torque's
+        stamp): its latency is measured, and under lock-step ``apply(t)`` waits in the one queue
+        until capture + delay; otherwise it runs now."""
         out = self._out_wall.pop(ms, None)
         if out is not None:
             self.chain_latency_s.append(self.wall_clock() - out)
-        ls = self.lockstep
-        if ls is not None:
-            due = ls.setpoint(ms, t)
+        if self.lockstep is not None:
+            due = self.lockstep.setpoint(ms, t)
             if due is not None and due > t + 1e-9:
-                heapq.heappush(self._held_torque, (due, self._seq, (float(stamp_s), tau)))
+                heapq.heappush(self._held, (due, self._seq, apply))
                 self._seq += 1
                 return
-        self._external = (float(stamp_s), tau)
+        apply(t)
 
     def truth(self) -> VehicleTruth:
         s = self.backend.vehicle()
@@ -143,17 +145,10 @@ class SilVehicle:
                                                        bool(msg.start_stop))
                 continue
             if kind in TAGGED_SETPOINTS:
-                out = self._out_wall.pop(msg.time_boot_ms, None)
-                if out is not None:
-                    self.chain_latency_s.append(self.wall_clock() - out)
+                self._answered(msg.time_boot_ms, t, lambda t_, m=msg: cop.handle(m, t_))
+                continue
             if ls is not None:
-                if kind in TAGGED_SETPOINTS:
-                    due = ls.setpoint(msg.time_boot_ms, t)
-                    if due is not None and due > t + 1e-9:
-                        heapq.heappush(self._held, (due, self._seq, msg))
-                        self._seq += 1
-                        continue
-                elif kind == "VISION_POSITION_ESTIMATE":
+                if kind == "VISION_POSITION_ESTIMATE":
                     ls.navigation(msg.usec)
                 elif kind == "ODOMETRY":
                     ls.navigation(msg.time_usec)
@@ -167,7 +162,7 @@ class SilVehicle:
         cop = self.copter
         self.receive(t)
         while self._held and self._held[0][0] <= t + 1e-9:
-            cop.handle(heapq.heappop(self._held)[2], t)
+            heapq.heappop(self._held)[2](t)
         d = self.demand = cop.update(t, dt_ap, self.truth())
         est = cop.estimate
         if d.kind in ("off", "idle"):
@@ -181,8 +176,6 @@ class SilVehicle:
             self.thrust = self.thrust_map.force(throttle, float(cop.params["MOT_THST_EXPO"]))
             self.torque = self.inner.update(dt_ap, est.R, est.omega, R_d=d.R_d, omega_d=d.omega_d,
                                             integrate=not est.on_ground)
-        while self._held_torque and self._held_torque[0][0] <= t + 1e-9:
-            self._external = heapq.heappop(self._held_torque)[2]
         if self._external is not None and t - self._external[0] <= self.torque_timeout_s:
             self.torque = self._external[1]
         self._send_outbox(t)
@@ -217,7 +210,7 @@ class SilVehicle:
         missing a body (a dropout) is expected never."""
         for s in samples:
             if s.body == self.name:
-                self._out_wall[int(math.floor(s.stamp * 1000.0 + 0.5)) & 0xFFFFFFFF] = wall
+                self._out_wall[ms_tag(s.stamp)] = wall
                 if self.lockstep is not None:
                     self.lockstep.sample_out(s.stamp)
         if len(self._out_wall) > 400:        # answered ones are popped; drop the unanswered
