@@ -40,7 +40,7 @@ class ParamSpec:
 
     ``lo``/``hi`` are inclusive bounds (also put into the ROS ParameterDescriptor);
     ``lo_open``/``hi_open`` make a bound exclusive (checked here only: descriptors cannot).
-    ``choices``: the allowed values of a string; ``length``: the fixed length of an array.
+    ``choices``: the allowed values of a string (of each, for a string array); ``length``: the fixed length of an array.
     Every parameter is read-only: values are used at start-up, a later set must fail.
     """
 
@@ -119,6 +119,9 @@ class ParamSpec:
         if isinstance(value, str) or not all(isinstance(x, str) for x in value):
             raise ConfigError(self.name, f"must be a list of strings, got {value!r}")
         self._check_length(value)
+        bad = [x for x in value if self.choices and x not in self.choices]
+        if bad:
+            raise ConfigError(self.name, f"{bad} not among {list(self.choices)}")
         return list(value)
 
     def _check_length(self, arr) -> None:

@@ -16,7 +16,18 @@ Neighbour policy (the graph of 3.2.3 as the agent lives it):
 * dwell: the neighbour set in use changes at most once per ``dwell_s`` (Assumption 3.3.3's
   dwell time: the set does not chatter with a neighbour on the edge of its timeout); a
   neighbour that went stale is still dropped at once (an old attitude is never used beyond
-  ``timeout_s``), only additions wait for the dwell.
+  ``timeout_s``), only additions wait for the dwell;
+* time schedule (optional, the switching signal sigma(t) of 3.3.2 as agent i lives it):
+  ``schedule`` = ((t_start, names), ...), right-continuous, the first at t <= 0, over the
+  clock's t - ``schedule_start_s`` (repeating with ``schedule_period_s`` when > 0). Only the
+  scheduled neighbours are candidates; a scheduled switch takes effect at once (it is the
+  designed signal, its dwell is reported by :meth:`SyncAgent.schedule_dwell`), freshness
+  and dwell still apply within it.
+
+Weights and distances are per edge: ``edge_weights`` / ``edge_gains`` (kinematic laws, the
+g_ij of 3.3.9) and ``edge_distances`` / ``edge_distance_gammas`` (torque laws, f_ij of
+Definition 3.4.8) are aligned with ``neighbours``; empty = the agent-wide ``weight`` /
+``gain`` / ``distance`` / ``distance_gamma`` on every edge.
 
 Bad input is dropped with a diagnostic, never turned into a command: a non-finite or
 non-unit quaternion or direction (tolerance ``unit_tol``), a sample from the future (beyond
@@ -32,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tps_control.geometry import heading, quat_to_rot, wrap_angle
+from tps_sync.graphs import DwellReport, dwell_time
 from tps_sync.kinematic import (constant_weight, s2_rates, so3_rates, unit, vector_angle, rotation_angle,
                                 weight_1_minus_cos, weight_2_minus_cos)
 from tps_sync.torque import is_principal_axis, linear, s2_torque, tan_squared
@@ -69,6 +81,13 @@ class AgentConfig:
     k_omega: float = 1.0
     sigma_x: float = 1.0
     inertia: tuple = ()
+    edge_weights: tuple = ()
+    edge_gains: tuple = ()
+    edge_distances: tuple = ()
+    edge_distance_gammas: tuple = ()
+    schedule: tuple = ()
+    schedule_period_s: float = 0.0
+    schedule_start_s: float = 0.0
 
     def __post_init__(self):
         if self.law not in LAWS:
@@ -91,10 +110,44 @@ class AgentConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} = {v!r} must be > 0")
-        for name in ("dwell_s", "max_future_s", "unit_tol", "heading_lead_s"):
+        self._check_edges()
+        self._check_schedule()
+        for name in ("dwell_s", "max_future_s", "unit_tol", "heading_lead_s", "schedule_period_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} = {v!r} must be >= 0")
+        if not math.isfinite(self.schedule_start_s):
+            raise ValueError(f"schedule_start_s = {self.schedule_start_s!r} must be finite")
+
+    def _check_edges(self):
+        n = len(self.neighbours)
+        for name, choices in (("edge_weights", WEIGHTS), ("edge_distances", DISTANCES)):
+            v = getattr(self, name)
+            if v and (len(v) != n or any(x not in choices for x in v)):
+                raise ValueError(f"{name} {list(v)}: one of {', '.join(choices)} per neighbour "
+                                 f"({n}: {list(self.neighbours)}), or empty")
+        for name in ("edge_gains", "edge_distance_gammas"):
+            v = getattr(self, name)
+            if v and (len(v) != n or not all(math.isfinite(x) and x > 0 for x in v)):
+                raise ValueError(f"{name} {list(v)}: one value > 0 per neighbour ({n}: "
+                                 f"{list(self.neighbours)}), or empty")
+
+    def _check_schedule(self):
+        if not self.schedule:
+            return
+        entries = sorted(((float(t), tuple(names)) for t, names in self.schedule), key=lambda e: e[0])
+        if not math.isfinite(entries[0][0]) or entries[0][0] > 0.0 or not all(math.isfinite(t) for t, _ in entries):
+            raise ValueError(f"schedule {entries}: finite start times, the first at t <= 0")
+        if len({t for t, _ in entries}) != len(entries):
+            raise ValueError(f"schedule {entries}: two entries start at the same time")
+        if self.schedule_period_s > 0 and entries[-1][0] >= self.schedule_period_s:
+            raise ValueError(f"schedule {entries}: every start time must be < schedule_period_s = "
+                             f"{self.schedule_period_s}")
+        bad = sorted({x for _, names in entries for x in names if x not in self.neighbours})
+        if bad:
+            raise ValueError(f"schedule names {bad}, not in neighbours {list(self.neighbours)} "
+                             "(the agents it subscribes to)")
+        object.__setattr__(self, "schedule", tuple(entries))
 
 
 @dataclass
@@ -123,7 +176,14 @@ class SyncAgent:
     def __init__(self, cfg: AgentConfig):
         self.cfg = cfg
         self.n_bar = np.array(cfg.n_bar)
-        self._w = WEIGHTS[cfg.weight](cfg.gain)
+        nb = cfg.neighbours
+        self._w = dict(zip(nb, (WEIGHTS[w](g) for w, g in zip(cfg.edge_weights or (cfg.weight,) * len(nb),
+                                                                cfg.edge_gains or (cfg.gain,) * len(nb)))))
+        self._f = dict(zip(nb, ((linear if d == "linear" else tan_squared)(g) for d, g in
+                               zip(cfg.edge_distances or (cfg.distance,) * len(nb),
+                                   cfg.edge_distance_gammas or (cfg.distance_gamma,) * len(nb)))))
+        self._sched_t = np.array([t for t, _ in cfg.schedule])
+        self._sched = None                 # the scheduled set last seen
         self._samples: dict[str, Sample] = {}
         self._own: Sample | None = None
         self._in_use: tuple = ()
@@ -163,10 +223,36 @@ class SyncAgent:
         return None if s is None else (s.t, s.R, s.direction)
 
     # -- the law ------------------------------------------------------------------------------
+    def scheduled(self, now: float) -> tuple:
+        """The neighbours the time schedule allows at ``now`` (all of them without one)."""
+        c = self.cfg
+        if not c.schedule:
+            return c.neighbours
+        t = now - c.schedule_start_s
+        if c.schedule_period_s > 0:
+            t %= c.schedule_period_s
+        k = max(int(np.searchsorted(self._sched_t, t, side="right")) - 1, 0)
+        allowed = c.schedule[k][1]
+        return tuple(n for n in c.neighbours if n in allowed)
+
+    def schedule_dwell(self, t_end: float, chatter: int = 1) -> DwellReport:
+        """Assumption 3.3.3 for this agent's schedule over [0, t_end] (s of schedule time)."""
+        c = self.cfg
+        period = c.schedule_period_s
+        reps = int(t_end // period) + 1 if period > 0 else 1
+        events = [(max(t, 0.0) + r * period, set(names)) for r in range(reps) for t, names in c.schedule]
+        return dwell_time([t for (t, s), (_, prev) in zip(events[1:], events[:-1])
+                           if 0.0 < t <= t_end and s != prev], chatter)
+
     def active(self, now: float) -> tuple:
-        """The neighbours in use at ``now`` (freshness and dwell, module docstring)."""
-        fresh = tuple(n for n in self.cfg.neighbours
+        """The neighbours in use at ``now`` (schedule, freshness and dwell, module docstring)."""
+        allowed = self.scheduled(now)
+        fresh = tuple(n for n in allowed
                       if n in self._samples and now - self._samples[n].t <= self.cfg.timeout_s)
+        if allowed != self._sched:         # a scheduled switch: at once
+            self._sched = allowed
+            self._in_use, self._changed_t = fresh, now
+            return fresh
         kept = tuple(n for n in self._in_use if n in fresh)
         if kept != self._in_use:                     # a stale one goes at once
             self.diag.dropped["stale"] += len(self._in_use) - len(kept)
@@ -189,7 +275,7 @@ class SyncAgent:
         use = self.active(now)
         psi_i = heading(own.R)
         rel = [wrap_angle(heading(self._samples[n].R) - psi_i) for n in use]
-        rate = sum(self._w(abs(x)) * math.sin(x) for x in rel)
+        rate = sum(self._w[n](abs(x)) * math.sin(x) for n, x in zip(use, rel))
         lim = self.cfg.rate_max
         self.diag.saturated = abs(rate) > lim
         rate = min(max(rate, -lim), lim)
@@ -207,8 +293,7 @@ class SyncAgent:
             return None
         use = self.active(now)
         h = [own.R.T @ self._samples[n].direction for n in use]
-        f = (linear if self.cfg.distance == "linear" else tan_squared)(self.cfg.distance_gamma)
-        T = s2_torque(self.n_bar, h, w, [f] * len(h), self.cfg.k_omega, self.cfg.sigma_x,
+        T = s2_torque(self.n_bar, h, w, [self._f[n] for n in use], self.cfg.k_omega, self.cfg.sigma_x,
                       constrained=self.cfg.law == "torque_s2_constrained")
         lim = self.cfg.rate_max
         self.diag.neighbours = use
@@ -226,17 +311,38 @@ class SyncAgent:
         if self.cfg.law == "kinematic_so3":
             h = [Ri.T @ self._samples[n].R for n in use]
             angles = [rotation_angle(x) for x in h]
-            omega = so3_rates(h, [self._w] * len(h)) if h else np.zeros(3)
+            omega = so3_rates(h, [self._w[n] for n in use]) if h else np.zeros(3)
         else:
             h = [Ri.T @ self._samples[n].direction for n in use]
             angles = [vector_angle(self.n_bar, x) for x in h]
-            omega = s2_rates(self.n_bar, h, [self._w] * len(h)) if h else np.zeros(3)
+            omega = s2_rates(self.n_bar, h, [self._w[n] for n in use]) if h else np.zeros(3)
         lim = self.cfg.rate_max
         sat = bool(np.any(np.abs(omega) > lim))
         self.diag.neighbours = use
         self.diag.angles_deg = {n: math.degrees(a) for n, a in zip(use, angles)}
         self.diag.saturated = sat
         return np.clip(omega, -lim, lim)
+
+
+class CommandRate:
+    """At most ``rate_hz`` commands per second of sample time (0: one per sample), on the
+    sample at or after each period's due time, phase-locked so that 200 Hz samples give 50 Hz
+    commands, not 40; after a gap it restarts from the sample."""
+
+    def __init__(self, rate_hz: float):
+        if not (math.isfinite(rate_hz) and rate_hz >= 0):
+            raise ValueError(f"command_rate_hz = {rate_hz!r} must be >= 0")
+        self.period = 1.0 / rate_hz if rate_hz > 0 else 0.0
+        self.due = -math.inf
+
+    def __call__(self, t: float) -> bool:
+        """Whether the sample stamped ``t`` (s) gets a command."""
+        if self.period == 0.0:
+            return True
+        if t < self.due - 1e-6:
+            return False
+        self.due = self.due + self.period if t < self.due + self.period else t + self.period
+        return True
 
 
 # -- the sync_agent node's parameters (tps_sync.node declares them) ---------------------------
@@ -272,9 +378,30 @@ def _specs():
                   'direction', 1e-3, 1e-9, 0.1),
         ParamSpec('heading_lead_s', DOUBLE, "law heading: the yaw reference leads the measured heading "
                   'by heading_lead_s times the law\'s rate (s)', 0.5, 0.0, 10.0),
+        ParamSpec('edge_weights', STRING_ARRAY, 'per edge, aligned with neighbours: the weight of '
+                  "each (the g_ij of Fig 3.9); empty = 'weight' on every edge", [], choices=tuple(WEIGHTS)),
+        ParamSpec('edge_gains', DOUBLE_ARRAY, "per edge, aligned with neighbours: each weight's gain "
+                  "(1/s); empty = 'gain' on every edge", []),
+        ParamSpec('schedule_times', DOUBLE_ARRAY, 'time schedule of the neighbour set (3.3.2): the start '
+                  'times (s of the node clock minus schedule_start_s) of its entries, the first <= 0; '
+                  'empty = the static list (all neighbours, by freshness)', []),
+        ParamSpec('schedule_neighbours', STRING_ARRAY, "per schedule entry, the neighbours allowed from its "
+                  "start time, comma-separated ('' = none); a scheduled switch applies at once, "
+                  'freshness and dwell within it', []),
+        ParamSpec('schedule_period_s', DOUBLE, 'the schedule repeats with this period (s; 0 = once, the '
+                  'last entry then holds)', 0.0, 0.0, 1e6),
+        ParamSpec('schedule_start_s', DOUBLE, 'node clock time (s) of schedule time 0 (sim time in SIL: '
+                  'the plant clock)', 0.0),
+        ParamSpec('command_rate_hz', DOUBLE, 'commands per second: 0 = one per own odometry sample '
+                  '(trigger on data); else at most this rate, on the sample after each period (a lock-step '
+                  'scenario needs 0: it waits for the answer to every frame)', 0.0, 0.0, 1000.0),
         ParamSpec('distance', STRING, "torque laws: every edge's distance f (Definition 3.4.8): "
                   "'linear' gamma s or 'tan_squared' gamma s / (2 - s)", 'linear', choices=DISTANCES),
         ParamSpec('distance_gamma', DOUBLE, "torque laws: the distance's gamma (N m)", 1.0, 1e-6, 1000.0),
+        ParamSpec('edge_distances', STRING_ARRAY, "torque laws, per edge aligned with neighbours: each "
+                  "edge's distance; empty = 'distance' on every edge", [], choices=DISTANCES),
+        ParamSpec('edge_distance_gammas', DOUBLE_ARRAY, "torque laws, per edge: each distance's gamma "
+                  "(N m); empty = 'distance_gamma' on every edge", []),
         ParamSpec('k_omega', DOUBLE, 'torque laws: k of the damping sigma(omega) (3.4.34) (N m s / rad '
                   'per unit of sigma_x)', 1.0, 1e-6, 1000.0),
         ParamSpec('sigma_x', DOUBLE, 'torque laws: sigma_x of the saturation (rad/s)', 1.0, 1e-6, 1000.0),
@@ -298,13 +425,21 @@ def config_from(p: dict) -> AgentConfig:
     from tps_shell.params import ConfigError
     if '{agent}' not in p['neighbour_topic_format'] or not p['neighbour_topic_format'].startswith('/'):
         raise ConfigError('neighbour_topic_format', "must be absolute and contain '{agent}'")
+    times, sets = p['schedule_times'], p['schedule_neighbours']
+    if len(times) != len(sets):
+        raise ConfigError('schedule_neighbours', f'{len(sets)} entries for {len(times)} schedule_times')
+    schedule = tuple((t, tuple(x.strip() for x in names.split(',') if x.strip())) for t, names in zip(times, sets))
     try:
         return AgentConfig(p['agent'], tuple(p['neighbours']), p['law'], tuple(p['n_bar']), p['weight'],
                            p['gain'], p['rate_max'], p['timeout_s'], p['dwell_s'], p['max_future_s'],
                            p['unit_tol'], p['heading_lead_s'], p['distance'], p['distance_gamma'],
-                           p['k_omega'], p['sigma_x'], tuple(p['inertia']))
+                           p['k_omega'], p['sigma_x'], tuple(p['inertia']), tuple(p['edge_weights']),
+                           tuple(p['edge_gains']), tuple(p['edge_distances']),
+                           tuple(p['edge_distance_gammas']), schedule, p['schedule_period_s'],
+                           p['schedule_start_s'])
     except ValueError as e:
         text = str(e)
-        name = next((k for k in ('n_bar', 'neighbours', 'law', 'weight', 'distance', 'inertia')
-                     if text.startswith(k)), 'agent')
+        name = 'schedule_neighbours' if text.startswith('schedule names') else \
+            'schedule_times' if text.startswith('schedule ') else \
+            next((k for k in sorted(p, key=len, reverse=True) if text.startswith(k)), 'agent')
         raise ConfigError(name, text) from None

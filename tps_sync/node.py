@@ -1,7 +1,7 @@
 """``sync_agent``: one agent of a synchronizing group (thesis 3.3), around tps_sync.agent.
 
 Per own odometry sample (the mocap rate): publish this agent's sync message, evaluate the
-law from the neighbours' newest messages and publish the body rates as a thrust-plus-rates
+law from the neighbours' newest messages (every sample, or at ``command_rate_hz``) and publish the body rates as a thrust-plus-rates
 setpoint for the agent's mavlink_bridge (``setpoint_path: rates``). Topics (docs/interfaces.md):
 
 * in: ``odom`` (nav_msgs/Odometry, the agent's own), ``/<j>/sync/attitude`` of every neighbour j;
@@ -41,7 +41,7 @@ def make_node_class():
     from tps_control.geometry import rot_to_quat
     from tps_shell import qos
     from tps_shell.ros_params import load
-    from tps_sync.agent import SPECS, TORQUE_LAWS, SyncAgent, config_from
+    from tps_sync.agent import SPECS, TORQUE_LAWS, CommandRate, SyncAgent, config_from
 
     sensor_qos, setpoint_qos = qos.sensor(5), qos.sensor(1)
 
@@ -70,11 +70,17 @@ def make_node_class():
             self._rate_enc = cdr.Vector6StampedEncoder(body)
             self._thrust = (0.0, 0.0, self.p['thrust_n'])
             self._sent = 0
+            self._rate = CommandRate(self.p['command_rate_hz'])
             self._throttle = LogThrottle()
             self.create_timer(self.p['diagnostics_period_s'], self._diagnostics)
             c = self.agent.cfg
             self.get_logger().info(f'agent {c.name}: law {c.law}, neighbours {list(c.neighbours)}, '
-                                   f'n_bar {list(c.n_bar)}, weight {c.weight} x {c.gain}')
+                                   f'n_bar {list(c.n_bar)}, weights {c.edge_weights or c.weight} x '
+                                   f'{c.edge_gains or c.gain}')
+            if c.schedule:          # Assumption 3.3.3, reported over ten periods (or the schedule)
+                span = 10 * c.schedule_period_s or max(c.schedule[-1][0], 1.0)
+                self.get_logger().info(f'schedule {list(c.schedule)} (period {c.schedule_period_s} s): '
+                                       f'{self.agent.schedule_dwell(span)}')
 
         def _on_neighbour(self, name, raw):
             m = cdr.decode_pose_stamped(raw)
@@ -92,6 +98,8 @@ def make_node_class():
             sec, ns = stamps.split_ns(m.stamp.ns)
             _, R, d = self.agent.own_message()
             self.sync_pub.publish(self._pose_enc.encode(sec, ns, d.tolist(), rot_to_quat(R).tolist()))
+            if not self._rate(t):
+                return
             if self.heading:
                 ref = self.agent.heading_command(stamps.now_s(self))
                 if ref is not None:
@@ -117,6 +125,7 @@ def make_node_class():
             d = self.agent.diag
             level = DiagnosticStatus.WARN if (d.saturated or not d.neighbours) else DiagnosticStatus.OK
             values = [KeyValue(key='neighbours', value=','.join(d.neighbours)),
+                      KeyValue(key='scheduled', value=','.join(self.agent.scheduled(stamps.now_s(self)))),
                       KeyValue(key='saturated', value=str(d.saturated)),
                       KeyValue(key='setpoints_sent', value=str(self._sent))]
             values += [KeyValue(key=f'angle_deg.{n}', value=f'{a:.3f}') for n, a in d.angles_deg.items()]

@@ -108,3 +108,70 @@ def test_bad_parameters_are_named(ros_env):
         _build(ros_env, 'law:=torque_s2_constrained', 'n_bar:=[0.6, 0.0, 0.8]', 'inertia:=[1.0, 2.0, 3.0]')
     with pytest.raises(ConfigError, match='neighbours'):
         _build(ros_env, 'neighbours:=[a1]')
+    with pytest.raises(ConfigError, match='edge_gains'):
+        _build(ros_env, 'edge_gains:=[1.0]')
+    with pytest.raises(ConfigError, match='edge_weights'):
+        _build(ros_env, 'edge_weights:=[constant, cubic]')
+    with pytest.raises(ConfigError, match='schedule_neighbours'):
+        _build(ros_env, 'schedule_times:=[0.0, 1.0]', 'schedule_neighbours:=[a2]')
+    with pytest.raises(ConfigError, match='schedule_neighbours'):
+        _build(ros_env, 'schedule_times:=[0.0]', 'schedule_neighbours:=[a7]')
+
+
+def test_edge_gains_schedule_and_command_rate_over_dds(ros_env):
+    """Per-edge gains, a schedule that allows a2 only and command_rate_hz = 10: from 50 Hz
+    odometry every fifth sample gets a command (its stamp), and it is a2's edge alone at gain 2."""
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+
+    from support.spin import spin_for
+    from tps_shell import qos
+    node, ctx = _build(ros_env, 'edge_gains:=[2.0, 3.0]', 'schedule_times:=[0.0]', "schedule_neighbours:=['a2']",
+                       'command_rate_hz:=10.0', 'timeout_s:=5.0')
+    probe = rclpy.create_node('sync_probe2', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(probe)
+    got = []
+    probe.create_subscription(TwistStamped, '/a1/setpoint/thrust_rates', got.append, qos.sensor(50))
+    odom = probe.create_publisher(Odometry, '/a1/odom', qos.sensor(5))
+    pubs = {j: probe.create_publisher(PoseStamped, f'/{j}/sync/attitude', qos.sensor(5)) for j in ('a2', 'a3')}
+    R1, R2, R3 = exp_so3(np.array((0.2, 0.1, 0.0))), exp_so3(np.array((0.0, -0.4, 0.0))), exp_so3(np.array((0.5, 0, 0)))
+    base = node.get_clock().now().nanoseconds
+
+    def stamp(m, ns):
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 10**9)
+
+    try:
+        assert spin_until(ex, lambda: all(p.get_subscription_count() > 0 for p in pubs.values())
+                          and odom.get_subscription_count() > 0
+                          and node.setpoint_pub.get_subscription_count() > 0, 10.0)
+        for j, R in (('a2', R2), ('a3', R3)):
+            m = PoseStamped()
+            stamp(m, node.get_clock().now().nanoseconds)
+            x, y, z, w = rot_to_quat(R)
+            m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = x, y, z, w
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = R @ E3
+            pubs[j].publish(m)
+        assert spin_until(ex, lambda: len(node.agent._samples) == 2, 5.0)
+        for k in range(20):
+            m = Odometry()
+            stamp(m, base + k * 20_000_000)
+            x, y, z, w = rot_to_quat(R1)
+            m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z = x, y, z
+            m.pose.pose.orientation.w = w
+            odom.publish(m)
+            spin_for(ex, 0.01)
+        spin_until(ex, lambda: len(got) >= 4, 2.0)
+        ks = [((s.header.stamp.sec * 10**9 + s.header.stamp.nanosec) - base) / 20_000_000 for s in got]
+        assert len(ks) >= 2 and all(abs(k - round(k)) < 1e-6 and round(k) % 5 == 0 for k in ks), ks
+        expected = s2_rates(E3, [R1.T @ R2 @ E3], [constant_weight(2.0)])
+        sp = got[-1].twist.angular
+        assert np.allclose((sp.x, sp.y, sp.z), expected, atol=1e-9) and np.linalg.norm(expected) > 0.1
+        assert node.agent.diag.neighbours == ('a2',)
+    finally:
+        ex.shutdown()
+        probe.destroy_node()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)

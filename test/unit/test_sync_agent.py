@@ -195,3 +195,126 @@ def test_torque_laws_are_3_4_34_and_3_4_39_of_the_relative_directions(law):
     _feed(b, Q @ R1, {"a2": Q @ R2, "a3": Q @ R3})
     assert np.allclose(b.torque_command(1.0, w), T, atol=1e-9)       # body rates are body quantities
     assert a.torque_command(1.0, (math.nan, 0.0, 0.0)) is None         # a bad rate: no command
+
+
+def _fig_3_9_agents(sim, law):
+    """Fig 3.9's six agents as sync_agent configurations: per-edge weights g_ij (3.3.9) and
+    each agent's own period-2 schedule of Fig 3.10 (set a, at 1/i set b, at 1 + 1/i set a)."""
+    from tps_sync.figures import FIG_3_10_SETS
+    names = [f"a{i}" for i in range(6)]
+    agents = []
+    for i, (a, b) in enumerate(FIG_3_10_SETS):
+        nbrs = tuple(sorted(set(a) | set(b)))
+        kind = "constant" if (i + 1) % 2 == 0 else ("2_minus_cos" if sim == 1 else "1_minus_cos")
+        sched = [(0.0, [names[j] for j in a]), (1.0 / (i + 1), [names[j] for j in b])]
+        if 1.0 + 1.0 / (i + 1) < 2.0:
+            sched.append((1.0 + 1.0 / (i + 1), [names[j] for j in a]))
+        agents.append(SyncAgent(AgentConfig(
+            names[i], tuple(names[j] for j in nbrs), law=law, n_bar=(1.0, 0.0, 0.0), rate_max=100.0,
+            dwell_s=0.5, edge_weights=(kind,) * len(nbrs), edge_gains=tuple(float(j + 1) for j in nbrs),
+            schedule=tuple(sched), schedule_period_s=2.0)))
+    return names, agents
+
+
+@pytest.mark.parametrize("law", ["kinematic_s2", "kinematic_so3"])
+def test_fig_3_9_through_agents_with_edge_weights_and_schedules_is_the_librarys_simulation(law):
+    """The six agents' own schedules and per-edge weights, fed only messages, fly the same
+    trajectories as the library's Fig 3.9 simulation on the schedule of Fig 3.10 (3.3.9); the
+    dwell of 0.5 s does not delay a scheduled switch."""
+    from tps_sync.figures import fig_3_10_schedule, fig_3_9_weight
+    from tps_sync.simulate import fly_kinematic, measure_directions, measure_rotations
+    from tps_sync.figures import rotation_in_cone
+    e1 = np.array((1.0, 0.0, 0.0))
+    R0 = [rotation_in_cone(np.random.default_rng(3 + k), e1, 1.2) for k in range(6)]
+    duration, sim = 4.0, 1
+    sched = fig_3_10_schedule(duration)
+
+    def library(i, Rs, nbrs):
+        w = [fig_3_9_weight(i, j, sim) for j in nbrs]
+        if law == "kinematic_s2":
+            return s2_rates(e1, measure_directions(Rs, [e1] * 6, i, nbrs), w)
+        return so3_rates(measure_rotations(Rs, i, nbrs), w)
+
+    names, agents = _fig_3_9_agents(sim, law)
+    clock = {"t": 0.0}
+
+    def step_start(i, t):            # the library samples the graph at each step's start
+        clock["t"] = t
+        return ()
+
+    def through_agents(i, Rs, _):
+        t, ag = clock["t"], agents[i]
+        ag.own(t, rot_to_quat(Rs[i]))
+        for j, n in enumerate(names):
+            if n in ag.cfg.neighbours:
+                assert ag.neighbour(n, t, rot_to_quat(Rs[j]), Rs[j] @ e1, t)
+        return ag.command(t)
+
+    ref = fly_kinematic(R0, library, sched.neighbors, duration, dt=0.01, log_every=10)
+    got = fly_kinematic(R0, through_agents, step_start, duration, dt=0.01, log_every=10)
+    assert np.max(np.abs(got.R - ref.R)) < 1e-9
+    assert np.max(np.abs(ref.R[-1] - ref.R[0])) > 0.3          # it did move
+    for i, ag in enumerate(agents):                              # its schedule is the figure's
+        assert ag.schedule_dwell(duration).switches == len(sched.switch_times(i, duration))
+        assert ag.schedule_dwell(duration).tau_d == pytest.approx(1.0)
+
+
+def test_schedule_switches_at_once_and_freshness_and_dwell_apply_within_it():
+    R = exp_so3(np.array((0.3, 0.0, 0.0)))
+    a = _agent(dwell_s=0.5, timeout_s=0.2, schedule=((0.0, ("a2",)), (1.0, ("a2", "a3"))),
+               schedule_start_s=10.0)
+    for t in (10.0, 10.5, 10.95):
+        a.own(t, rot_to_quat(np.eye(3)))
+        a.neighbour("a2", t, rot_to_quat(R), R @ E3, t)
+        a.neighbour("a3", t, rot_to_quat(R), R @ E3, t)
+        assert a.active(t) == ("a2",)                 # a3 fresh, but not scheduled before 11 s
+    a.neighbour("a2", 11.0, rot_to_quat(R), R @ E3, 11.0)
+    a.neighbour("a3", 11.0, rot_to_quat(R), R @ E3, 11.0)
+    assert a.active(11.0) == ("a2", "a3")             # the switch at once, dwell or not
+    assert a.active(11.25) == ()                      # both stale (> 0.2 s): dropped at once
+    a.neighbour("a3", 11.3, rot_to_quat(R), R @ E3, 11.3)
+    assert a.active(11.3) == ()                       # back, but within the dwell (0.5 s)
+    a.neighbour("a3", 11.76, rot_to_quat(R), R @ E3, 11.76)
+    assert a.active(11.76) == ("a3",)
+    assert a.scheduled(5.0) == ("a2",) and a.scheduled(1e6) == ("a2", "a3")   # once: the last holds
+
+
+def test_per_edge_distances_are_the_torque_laws_f_ij():
+    from tps_sync import linear, s2_torque, tan_squared
+    rng = np.random.default_rng(9)
+    R1, R2, R3 = (exp_so3(rng.normal(size=3) * 0.5) for _ in range(3))
+    w = np.array((0.1, 0.2, -0.3))
+    a = _agent("torque_s2", rate_max=100.0, dwell_s=0.0, edge_distances=("tan_squared", "linear"),
+               edge_distance_gammas=(10.0, 5.0), k_omega=2.0)
+    _feed(a, R1, {"a2": R2, "a3": R3})
+    expected = s2_torque(E3, [R1.T @ R2 @ E3, R1.T @ R3 @ E3], w, [tan_squared(10.0), linear(5.0)], 2.0, 1.0)
+    uniform = s2_torque(E3, [R1.T @ R2 @ E3, R1.T @ R3 @ E3], w, [linear(1.0)] * 2, 2.0, 1.0)
+    T = a.torque_command(1.0, w)
+    assert np.allclose(T, expected, atol=1e-12) and not np.allclose(T, uniform, atol=1e-3)
+
+
+def test_command_rate_is_phase_locked_to_the_samples():
+    from tps_sync.agent import CommandRate
+    rng = np.random.default_rng(1)
+    r = CommandRate(50.0)                         # 200 Hz samples with 1 ms jitter: 50 Hz, not 40
+    ts = [k * 0.005 + rng.uniform(-1e-3, 1e-3) for k in range(2000)]
+    sent = [t for t in ts if r(t)]
+    assert len(sent) == pytest.approx(500, abs=1) and min(np.diff(sent)) > 0.012
+    r = CommandRate(50.0)                         # after a gap it restarts from the sample
+    assert r(0.0) and not r(0.005) and r(0.02) and r(5.0) and not r(5.015) and r(5.02)
+    every = CommandRate(0.0)
+    assert all(every(t) for t in ts[:50])
+
+
+@pytest.mark.parametrize("kw, name", [
+    (dict(edge_gains=(1.0,)), "edge_gains"),
+    (dict(edge_weights=("constant", "cubic")), "edge_weights"),
+    (dict(edge_distance_gammas=(1.0, -2.0)), "edge_distance_gammas"),
+    (dict(schedule=((0.5, ("a2",)),)), "schedule"),
+    (dict(schedule=((0.0, ("a2",)), (0.0, ("a3",)))), "schedule"),
+    (dict(schedule=((0.0, ("a9",)),)), "schedule names"),
+    (dict(schedule=((0.0, ("a2",)), (2.0, ("a3",))), schedule_period_s=2.0), "schedule"),
+])
+def test_bad_edge_and_schedule_configuration_is_refused_by_name(kw, name):
+    with pytest.raises(ValueError, match=f"^{name}"):
+        AgentConfig("a1", ("a2", "a3"), **kw)
