@@ -109,14 +109,19 @@ def s2_torque(n_bar_i, h_ij, omega_i, distances, k: float, sigma_x: float,
     return T
 
 
-def torque_bound(distances, k: float, sigma_x: float, samples: int = 2001) -> float:
+def torque_bound(distances, k: float, sigma_x: float, samples: int = 2001, s_max: float = 2.0) -> float:
     """(3.4.35) for one agent: k sigma_x + sum_l sup_s f_l'(s) sqrt(s (2 - s)) (|S(n1) n2| =
     sin theta = sqrt(s (2 - s))); for linear distances gamma_l: k sigma_x + sum_l gamma_l;
-    inf when a distance is unbounded at s = 2 (tan_squared)."""
-    s = np.linspace(0.0, 2.0, samples)[:-1]
+    inf when a distance is unbounded at s = 2 (tan_squared). ``s_max`` < 2: the sup over
+    s <= s_max only (every edge's angle within arccos(1 - s_max)), finite for tan_squared."""
+    if not 0.0 < s_max <= 2.0:
+        raise ValueError(f"s_max must be in (0, 2], got {s_max!r}")
+    s = np.linspace(0.0, s_max, samples)
+    if s_max == 2.0:
+        s = s[:-1]
     total = k * sigma_x
     for d in distances:
-        if math.isinf(float(d(2.0))):      # unbounded at the antipode: f' sin(theta) too
+        if s_max == 2.0 and math.isinf(float(d(2.0))):      # unbounded at the antipode: f' sin(theta) too
             return math.inf
         total += max(slope(d, float(x)) * math.sqrt(x * (2.0 - x)) for x in s)
     return total

@@ -3,13 +3,16 @@
 # neighbours' directions and its body rate and sends it to the plant's torque input
 # (sil_plant torque_topic_format): ArduPilot has no torque interface, so no bridge is in this
 # loop -- a lab would run such an experiment on its own stand controller. n_bar = the thrust
-# axis, f = gamma s on every edge; gains for the IRIS inertia (torque bound k sigma_x + 3 gamma =
-# 0.8 N m, inside the plant's 2 N m). Started tilted up to 0.5 rad about random headings.
+# axis; the distances of Fig 3.20, scaled for the IRIS inertia: f_1 = 2 gamma tan^2(arccos(1 - s)/2)
+# on edge 1 (stand1-stand6), f_k = gamma s elsewhere (per edge: edge_distances); the torque bound
+# k sigma_x + 3 gamma = 0.8 N m of the linear edges, inside the plant's 2 N m (edge 1's slope
+# grows with its angle: tan_squared is unbounded towards antipodal directions). Started tilted up to 0.5 rad about random headings.
 #   tps_sitl run config/scenarios/sync_ten_stands_torque.yaml
 description: ten attitude stands, torque law (3.4.34) on Fig 3.19's graph, through the plant's torque input
 vehicles:
   - {name: stand1, initial_position: [0.0, 0.0, 1.0], initial_rpy: [-0.264, -0.397, -0.624],
-     nodes: {sync: {parameters: {neighbours: [stand2, stand5, stand6]}}}}
+     nodes: {sync: {parameters: {neighbours: [stand2, stand5, stand6], edge_distances: [linear, linear, tan_squared],
+                                  edge_distance_gammas: [0.2, 0.2, 0.4]}}}}
   - {name: stand2, initial_position: [1.5, 0.0, 1.0], initial_rpy: [-0.345, -0.433, -0.590],
      nodes: {sync: {parameters: {neighbours: [stand1, stand3]}}}}
   - {name: stand3, initial_position: [3.0, 0.0, 1.0], initial_rpy: [0.418, 0.300, 1.591],
@@ -19,7 +22,8 @@ vehicles:
   - {name: stand5, initial_position: [6.0, 0.0, 1.0], initial_rpy: [-0.327, -0.394, -1.714],
      nodes: {sync: {parameters: {neighbours: [stand4, stand1]}}}}
   - {name: stand6, initial_position: [0.0, 1.5, 1.0], initial_rpy: [0.427, 0.329, 1.840],
-     nodes: {sync: {parameters: {neighbours: [stand7, stand10, stand1]}}}}
+     nodes: {sync: {parameters: {neighbours: [stand7, stand10, stand1], edge_distances: [linear, linear, tan_squared],
+                                  edge_distance_gammas: [0.2, 0.2, 0.4]}}}}
   - {name: stand7, initial_position: [1.5, 1.5, 1.0], initial_rpy: [0.300, -0.307, -1.141],
      nodes: {sync: {parameters: {neighbours: [stand6, stand8]}}}}
   - {name: stand8, initial_position: [3.0, 1.5, 1.0], initial_rpy: [0.127, 0.232, 2.128],

@@ -100,6 +100,27 @@ def test_torque_bound_3_4_35():
     assert worst <= bound
 
 
+def test_torque_bound_within_a_cone_is_finite_for_tan_squared():
+    """tan_squared is unbounded at the antipode (bound inf); within angles <= theta_max the
+    edge's |e| = f'(s) sin(theta) = 2 gamma sin(theta) / (1 + cos theta)^2 is increasing, so the
+    bound is k sigma_x + its value at theta_max; measured torques from inside the cone stay below."""
+    d = [tan_squared(10.0), linear(5.0)]
+    assert torque_bound(d, K, SIGMA_X) == math.inf
+    th = math.radians(60.0)
+    s_max = 1.0 - math.cos(th)
+    bound = torque_bound(d, K, SIGMA_X, s_max=s_max)
+    assert bound == pytest.approx(K * SIGMA_X + 2 * 10.0 * math.sin(th) / (1 + math.cos(th)) ** 2
+                                  + 5.0 * math.sin(th), rel=1e-6)
+    rng = np.random.default_rng(2)
+    worst = 0.0
+    for _ in range(2000):
+        h = [rotation_in_cone(rng, E1, th, n_bar=E1) @ E1 for _ in range(2)]
+        worst = max(worst, float(np.linalg.norm(s2_torque(E1, h, 100.0 * rng.normal(size=3), d, K, SIGMA_X))))
+    assert 0.9 * bound < worst <= bound
+    with pytest.raises(ValueError, match="s_max"):
+        torque_bound(d, K, SIGMA_X, s_max=0.0)
+
+
 def test_regions_of_attraction_of_corollaries_3_4_13_and_3_4_22():
     """Fig 3.19's graph: about 1 deg (Corollary 3.4.22; the thesis: "C(~1 deg)"). Without
     edges (1, 2) and (6, 7) it is a tree: Corollary 3.4.13 gives 19.3 deg here; the thesis

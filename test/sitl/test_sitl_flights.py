@@ -20,6 +20,7 @@ level), the 10 ms capture-to-setpoint delay, the 0.5 mm / 2 mrad mocap noise and
 filter; see ``_tolerance``.
 """
 import json
+import math
 import os
 import subprocess
 import sys
@@ -202,9 +203,11 @@ def test_six_attitude_stands_synchronize_and_survive_a_silent_neighbour(tmp_path
 def test_ten_stands_synchronize_with_the_torque_law_through_the_plant_torque_input(tmp_path, ros_env, console_script):
     """sync_ten_stands_torque.yaml: Fig 3.19's graph, (3.4.34) per agent, the torques straight
     to the plant's torque input (no autopilot: ArduPilot has none). The thrust axes align from
-    40-48 deg apart (the first messages may see some already turning); every torque sent stays
-    within the bound (3.4.35), k sigma_x + sum of gamma over the agent's edges (at most three)."""
+    40-53 deg apart (the first messages may see some already turning); every torque sent stays
+    within the bound (3.4.35) of the agent's own edges (Fig 3.20's tan_squared on edge 1,
+    linear elsewhere), taken over the widest angle any two stands had in the flight."""
     from tps_sim_bridge.bags import io as bio
+    from tps_sync.torque import linear, tan_squared, torque_bound
     r, result, s, out = _fly(tmp_path, ros_env, console_script, SCENARIOS / 'sync_ten_stands_torque.yaml',
                              vehicles=10)
     assert r.returncode == 0, _explain(r, result)
@@ -212,20 +215,33 @@ def test_ten_stands_synchronize_with_the_torque_law_through_the_plant_torque_inp
     assert len(di['agents']) == 10 and di['initial_max_deg'] > 30.0 and di['final_max_deg'] < 2.0, di
     scn = yaml.safe_load((SCENARIOS / 'sync_ten_stands_torque.yaml').read_text())
     p = scn['nodes']['sync']['parameters']
-    edges = {v['name']: len(v['nodes']['sync']['parameters']['neighbours']) for v in scn['vehicles']}
-    worst = {}
+    worst, dirs = {}, {}
     for rec in bio.read(out / 'bag'):
+        a = rec.topic.split('/')[1]
         if rec.topic.endswith('/torque_command'):
             t = rec.decode().wrench.torque
-            a = rec.topic.split('/')[1]
             worst[a] = max(worst.get(a, 0.0), float(np.linalg.norm((t.x, t.y, t.z))))
+        elif rec.topic.endswith('/sync/attitude'):
+            m = rec.decode()
+            dirs.setdefault(a, {})[(m.header.stamp.sec, m.header.stamp.nanosec)] = (
+                m.pose.position.x, m.pose.position.y, m.pose.position.z)
     assert len(worst) == 10
-    for a, w in worst.items():
-        bound = p['k_omega'] * p['sigma_x'] + edges[a] * p['distance_gamma']
-        assert w <= bound + 1e-9, (a, w, bound)
+    # the widest any two stands ever were (the sync messages' directions, frame by frame): the
+    # envelope within which tan_squared edge 1's slope is bounded
+    frames = set.intersection(*(set(d) for d in dirs.values()))
+    s_max = max(1.0 - min(float(np.dot(dirs[a][f], dirs[b][f])) for a in dirs for b in dirs) for f in frames)
+    assert len(frames) > 1000 and s_max < 1.0
+    for v in scn['vehicles']:
+        a, q = v['name'], {**p, **v['nodes']['sync']['parameters']}
+        n = len(q['neighbours'])
+        kinds = q.get('edge_distances', [q['distance']] * n)
+        gammas = q.get('edge_distance_gammas', [q['distance_gamma']] * n)
+        bound = torque_bound([(linear if k == 'linear' else tan_squared)(g) for k, g in zip(kinds, gammas)],
+                             q['k_omega'], q['sigma_x'], s_max=s_max)
+        assert worst[a] <= bound + 1e-9, (a, worst[a], bound)
     print(f'SITL ten stands, torque law: {di["initial_max_deg"]:.1f} -> {di["final_max_deg"]:.2f} deg; largest '
-          f'torque {max(worst.values()):.3f} N m (bound of the busiest agent '
-          f'{p["k_omega"] * p["sigma_x"] + 3 * p["distance_gamma"]:.2f})')
+          f'torque {max(worst.values()):.3f} N m (stand1: {worst["stand1"]:.3f}, edge 1 tan_squared; widest '
+          f'pair {math.degrees(math.acos(1 - s_max)):.1f} deg)')
 
 
 def test_three_hovering_quadrotors_align_their_headings(tmp_path, ros_env, console_script):
