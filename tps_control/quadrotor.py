@@ -184,7 +184,7 @@ class QuadrotorController:
             est.hold(np.array([self.tps.lyapunov_derivative(out, axis, zero, reduced=True)
                                for axis in _AXES]))
         psi, psi_dot, psi_ddot = ref.yaw
-        e_psi = _heading_error(R, psi)
+        e_psi = heading_error(R, psi)
         w3_ref = psi_dot * r[2] + self.k_yaw * e_psi
         torque = None
         if torque_level:
@@ -208,7 +208,7 @@ class QuadrotorController:
         )
 
 
-def _heading_error(R: np.ndarray, psi_ref: float) -> float:
+def heading_error(R: np.ndarray, psi_ref: float) -> float:
     """Signed angle about r = R e3 from the body x axis to Pi(r)(cos psi, sin psi, 0).
 
     Zero when the desired heading is (numerically) parallel to r, where it is undefined.

@@ -35,6 +35,7 @@ import numpy as np
 
 from tps_control.disturbance import ThrustDisturbanceEstimator
 from tps_control.errors import ControllerDomainError, ControllerInputError, finite_scalar, finite_vector, positive
+from tps_control.geometry import cross
 from tps_control.tps import TPSController, TPSOutput
 from tps_control.trajectories import Trajectory
 
@@ -78,7 +79,7 @@ def cable_state(P, V, p, v, L: float) -> tuple[np.ndarray, np.ndarray]:
     """(n, omega) of (2.4.7)-(2.4.8). n uses the measured |P - p| so that it is a unit vector."""
     d = P - p
     n = d / math.sqrt(float(d @ d))
-    return n, np.cross(n, V - v) / L
+    return n, cross(n, V - v) / L
 
 
 def tps_state(t: float, P, V, p, v, trajectory: Trajectory, L: float):
@@ -93,7 +94,7 @@ def physical_state(t: float, e, upsilon, n, omega, trajectory: Trajectory, L: fl
     V = v + L S(omega) n."""
     ref = trajectory.sample(t)
     p, v = e + ref.pos, upsilon + ref.vel
-    return p + L * n, v + L * np.cross(omega, n), p, v
+    return p + L * n, v + L * cross(omega, n), p, v
 
 
 def check_reference(params: SlungLoadParams, trajectory: Trajectory, tps: TPSController,
@@ -128,7 +129,7 @@ def cable_tension(params: SlungLoadParams, force, n, omega) -> float:
 def input_map(params: SlungLoadParams, n, omega, T: float, tau) -> np.ndarray:
     """U_x of (2.4.18) as resolved in the module docstring: the force for TPS input (T, tau)."""
     M, m, L = params.M, params.m, params.L
-    return ((M + m) * T - M * L * float(omega @ omega)) * n - M * L * np.cross(n, tau)
+    return ((M + m) * T - M * L * float(omega @ omega)) * n - M * L * cross(n, tau)
 
 
 class SlungLoadController:
@@ -189,7 +190,7 @@ class SlungLoadController:
         r = U_x / U_norm
         if est is not None:  # y = dV_x[Phi] for the next hold interval (2.4.26)
             d_v = (float(n @ r) / (prm.M + prm.m)) * n
-            d_omega = np.cross(n, r) / (prm.M * prm.L) if est.regressor == "full" else _ZERO
+            d_omega = cross(n, r) / (prm.M * prm.L) if est.regressor == "full" else _ZERO
             est.hold(self.tps.lyapunov_derivative(out, d_v, d_omega))
         U = U_norm - b_hat
         return SlungLoadCommand(

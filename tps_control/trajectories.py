@@ -302,3 +302,67 @@ class ExternalYaw(Trajectory):
             return self.base._yaw(t)
         stamp, psi, rate = self._ref
         return np.array((psi + rate * (self._now - stamp), rate, 0.0))
+
+
+class Direction:
+    """A unit-vector reference n_star(t) in S2 with derivatives 0..4, ``sample(t) -> (5, 3)``
+    (the manipulator's orientation of 2.6: its TPS needs n_star, n_star', n_star'' and the
+    centre of mass reference p_star - L m/(M+m) n_star to the fourth derivative)."""
+
+    def sample(self, t: float) -> np.ndarray:
+        t = float(t)
+        if not math.isfinite(t):
+            raise TrajectoryError(f"time must be finite, got {t}")
+        return self._direction(t)
+
+    def _direction(self, t: float) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class FixedDirection(Direction):
+    """A constant unit vector (normalised; zero or non-finite refused)."""
+
+    def __init__(self, n=(0.0, 0.0, 1.0)):
+        n = _vec3("direction", n)
+        k = float(np.linalg.norm(n))
+        if not k > 1e-9:
+            raise TrajectoryError(f"direction must be non-zero, got {n.tolist()}")
+        self.n = n / k
+
+    def _direction(self, t: float) -> np.ndarray:
+        d = np.zeros((5, 3))
+        d[0] = self.n
+        return d
+
+
+class SwingDirection(Direction):
+    """n_star = (0, sin gamma, cos gamma), gamma(t) = amplitude cos(2 pi t / period) (Fig 2.19:
+    amplitude pi/4, period 10 s, i.e. gamma = pi/4 cos(pi t/5)). The derivatives of
+    E = e^{i gamma} = cos gamma + i sin gamma by Faa di Bruno:
+    E' = i g1 E, E'' = (i g2 - g1^2) E, E''' = (i g3 - 3 g1 g2 - i g1^3) E,
+    E'''' = (i g4 - 4 g1 g3 - 3 g2^2 - 6 i g1^2 g2 + g1^4) E (g_k the k-th derivative of gamma)."""
+
+    def __init__(self, amplitude: float = math.pi / 4, period: float = 10.0):
+        self.amplitude = _number("amplitude", amplitude)
+        period = _number("period", period)
+        if period == 0.0:
+            raise TrajectoryError("period must be non-zero")
+        self.w = 2.0 * math.pi / period
+
+    def angle(self, t: float) -> tuple:
+        """(gamma, gamma', ..., gamma'''') at t."""
+        a, w = self.amplitude, self.w
+        c, s = math.cos(w * t), math.sin(w * t)
+        return a * c, -a * w * s, -a * w**2 * c, a * w**3 * s, a * w**4 * c
+
+    def _direction(self, t: float) -> np.ndarray:
+        g0, g1, g2, g3, g4 = self.angle(t)
+        E = complex(math.cos(g0), math.sin(g0))
+        factors = (1.0, 1j * g1, 1j * g2 - g1 * g1, 1j * g3 - 3 * g1 * g2 - 1j * g1**3,
+                   1j * g4 - 4 * g1 * g3 - 3 * g2 * g2 - 6j * g1 * g1 * g2 + g1**4)
+        return np.array([(0.0, (f * E).imag, (f * E).real) for f in factors])
+
+
+def direction_from(x) -> Direction:
+    """A Direction as given, or a constant one from 3 numbers."""
+    return x if isinstance(x, Direction) else FixedDirection(x)

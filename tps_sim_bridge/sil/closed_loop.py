@@ -8,12 +8,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tps_control.disturbance import smooth_projection
 from tps_control.geometry import heading, wrap_angle
+from tps_control.manipulator import ManipulatorController
 from tps_control.quadrotor import QuadrotorController
 from tps_control.saturated_load import SaturatedLoadController
 from tps_control.slung_load import SlungLoadController
 
 from tps_sim_bridge.mocap.velocity_filter import ConstantAccelerationFilter, FilterParams
+from tps_sim_bridge.plant.manipulator import ManipulatorPlant, ManipulatorState, field_of
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlant
 from tps_sim_bridge.plant.slung_load import SlungLoadPlant
 
@@ -187,6 +190,82 @@ def fly_slung_load(controller: SlungLoadController | SaturatedLoadController, pl
         return row, (cmd.force_world,)
 
     return SlungLoadLog(*_sampled_loop(plant, duration, control_rate, physics_step, control, delay))
+
+
+@dataclass
+class ManipulatorLog(TrackingLog):
+    """A quadrotor-manipulator flight: p is the quadrotor (P of 2.6), reference P_star; n the
+    manipulator direction and n_star its reference; ``commands`` the ManipulatorCommands."""
+
+    n: np.ndarray
+    n_star: np.ndarray
+    commands: np.ndarray
+
+    def command_field(self, name: str) -> np.ndarray:
+        return np.array([getattr(c, name) for c in self.commands])
+
+    def orientation_error(self) -> np.ndarray:
+        """|n - n_star| per sample."""
+        return np.linalg.norm(self.n - self.n_star, axis=1)
+
+
+def fly_manipulator(controller: ManipulatorController, plant: ManipulatorPlant, duration: float,
+                    control_rate: float | None = 200.0, physics_step: float = 1e-3,
+                    log_every: int = 1, between=None) -> ManipulatorLog:
+    """Quadrotor-manipulator closed loop. ``control_rate`` (Hz): the command (thrust, varpi,
+    joint torque) is held for 1/control_rate s and the estimate advanced by the controller;
+    None: the continuous-time loop of 2.6.6, the law evaluated at every RK4 stage and b_hat
+    integrated with the state (b_hat' = (k_b/2) Proj(y, b_hat), (2.6.31)), step
+    ``physics_step``. ``between(t, plant, controller)``, if given, runs before each sample (a
+    mission: grasps, releases, new references)."""
+    rows = []
+
+    def row(t, s, cmd):
+        n = (s.P - s.p) / np.linalg.norm(s.P - s.p)
+        return (t, s.P.copy(), cmd.reference, n, cmd.direction_reference, cmd)
+
+    if control_rate is not None:
+        dt = 1.0 / control_rate
+        steps = int(round(duration * control_rate))
+        for k in range(steps + 1):
+            if between is not None:
+                between(plant.t, plant, controller)
+            s = plant.state
+            cmd = controller.update(plant.t, s.P, s.V, s.p, s.v, s.r)
+            if k % log_every == 0 or k == steps:
+                rows.append(row(plant.t, s, cmd))
+            if k < steps:
+                plant.advance(dt, cmd.thrust, cmd.angular_velocity, cmd.joint_torque, max_step=physics_step)
+        return ManipulatorLog(*[np.array(c) for c in zip(*rows)])
+    est = controller.estimator
+
+    def f(t, x):
+        s = ManipulatorState.of(x[:15])
+        cmd, y = controller.law(t, s.P, s.V, s.p, s.v, s.r, x[15])
+        rate = 0.0 if est is None else 0.5 * est.k_b * float(smooth_projection(y, x[15], est.b_max, est.eps))
+        return np.append(field_of(plant.params, x[:15], cmd.thrust, cmd.angular_velocity, cmd.joint_torque,
+                                  plant.b), rate), cmd
+    h = physics_step
+    steps = int(round(duration / h))
+    x = np.append(plant.state.vector(), 0.0 if est is None else est.b_hat)
+    for k in range(steps + 1):
+        t = plant.t
+        k1, cmd = f(t, x)
+        if k % log_every == 0 or k == steps:
+            rows.append(row(t, plant.state, cmd))
+        if k == steps:
+            break
+        k2 = f(t + h / 2, x + h / 2 * k1)[0]
+        k3 = f(t + h / 2, x + h / 2 * k2)[0]
+        k4 = f(t + h, x + h * k3)[0]
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        s = ManipulatorState.of(x[:15])
+        plant._project(s)
+        plant.state, plant.t = s, t + h
+        x[:15] = s.vector()
+    if est is not None:
+        est.reset(float(x[15]))
+    return ManipulatorLog(*[np.array(c) for c in zip(*rows)])
 
 
 def settle_time(log: TrackingLog, tol: float) -> float:
