@@ -14,11 +14,13 @@ from tps_control.manipulator import ManipulatorController
 from tps_control.quadrotor import QuadrotorController
 from tps_control.saturated_load import SaturatedLoadController
 from tps_control.slung_load import SlungLoadController
+from tps_control.two_quad_load import TwoQuadLoadController
 
 from tps_sim_bridge.mocap.velocity_filter import ConstantAccelerationFilter, FilterParams
 from tps_sim_bridge.plant.manipulator import ManipulatorPlant, ManipulatorState, field_of
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlant
 from tps_sim_bridge.plant.slung_load import SlungLoadPlant
+from tps_sim_bridge.plant import two_quad_point
 
 
 @dataclass
@@ -266,6 +268,62 @@ def fly_manipulator(controller: ManipulatorController, plant: ManipulatorPlant, 
     if est is not None:
         est.reset(float(x[15]))
     return ManipulatorLog(*[np.array(c) for c in zip(*rows)])
+
+
+@dataclass
+class TwoQuadLoadLog(TrackingLog):
+    """Two vehicles carrying one load: p the load, reference p_star; ``y`` the model states
+    (p, v, P1, V1, P2, V2) and ``commands`` the TwoQuadLoadCommands at the logged samples."""
+
+    y: np.ndarray
+    commands: np.ndarray
+
+    def command_field(self, name: str) -> np.ndarray:
+        return np.array([getattr(c, name) for c in self.commands])
+
+
+def fly_two_quad_load(controller: TwoQuadLoadController, model: two_quad_point.TwoQuadPointModel, duration: float,
+                      control_rate: float | None = 200.0, physics_step: float = 1e-3,
+                      log_every: int = 1) -> TwoQuadLoadLog:
+    """The 2.7 closed loop on the force-input model. ``control_rate`` (Hz): U1, U2 held for
+    1/control_rate s; None: continuous time (Fig 2.26's "z' = f_z(z, u_z^cl(z, u_x^cl))"),
+    the law at every RK4 stage, step ``physics_step``."""
+    rows = []
+    prm = model.params
+
+    def law(t, y):
+        return controller.update(t, *(y[3 * k:3 * k + 3] for k in range(6)))
+    if control_rate is not None:
+        dt = 1.0 / control_rate
+        steps = int(round(duration * control_rate))
+        sub = max(1, int(math.ceil(dt / physics_step - 1e-9)))
+        for k in range(steps + 1):
+            cmd = law(model.t, model.y)
+            if k % log_every == 0 or k == steps:
+                rows.append((model.t, model.y[0:3].copy(), cmd.reference, model.y.copy(), cmd))
+            if k < steps:
+                for _ in range(sub):
+                    model.step(dt / sub, cmd.force1_world, cmd.force2_world)
+        return TwoQuadLoadLog(*[np.array(c) for c in zip(*rows)])
+
+    def f(t, y):
+        cmd = law(t, y)
+        return two_quad_point.field_of(prm, y, cmd.force1_world, cmd.force2_world)[0], cmd
+    h = physics_step
+    steps = int(round(duration / h))
+    for k in range(steps + 1):
+        t, y = model.t, model.y
+        k1, cmd = f(t, y)
+        if k % log_every == 0 or k == steps:
+            rows.append((t, y[0:3].copy(), cmd.reference, y.copy(), cmd))
+        if k == steps:
+            break
+        k2 = f(t + h / 2, y + h / 2 * k1)[0]
+        k3 = f(t + h / 2, y + h / 2 * k2)[0]
+        k4 = f(t + h, y + h * k3)[0]
+        model.y, model.t = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), t + h
+        model.project()
+    return TwoQuadLoadLog(*[np.array(c) for c in zip(*rows)])
 
 
 def settle_time(log: TrackingLog, tol: float) -> float:
