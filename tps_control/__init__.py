@@ -6,6 +6,7 @@ Stable public API:
     from tps_control import QuadrotorParams, QuadrotorController, trajectories
     from tps_control import ForceDisturbanceEstimator
     from tps_control import ManipulatorParams, ManipulatorController          (Section 2.6)
+    from tps_control import TwoQuadLoadParams, TwoQuadLoadController          (Section 2.7)
 """
 from tps_control import trajectories
 from tps_control.disturbance import ForceDisturbanceEstimator, ThrustDisturbanceEstimator
@@ -15,11 +16,13 @@ from tps_control.manipulator import ManipulatorCommand, ManipulatorController, M
 from tps_control.quadrotor import QuadrotorCommand, QuadrotorController, QuadrotorParams
 from tps_control.saturations import OmegaPolynomial, SigmoidSaturation
 from tps_control.tps import BarrierVTheta, LinearVTheta, TPSController, TPSOutput
+from tps_control.two_quad_load import TwoQuadLoadCommand, TwoQuadLoadController, TwoQuadLoadParams
 
 __all__ = [
     "BarrierVTheta", "BoundedDoubleIntegrator", "ControllerDomainError", "ControllerInputError",
     "DoubleIntegratorJet", "ForceDisturbanceEstimator", "LinearVTheta", "ManipulatorCommand",
     "ManipulatorController", "ManipulatorParams", "OmegaPolynomial", "QuadrotorCommand",
     "QuadrotorController", "QuadrotorParams", "SigmoidSaturation", "TPSController", "TPSOutput",
-    "ThrustDisturbanceEstimator", "TrajectoryError", "trajectories",
+    "ThrustDisturbanceEstimator", "TrajectoryError", "TwoQuadLoadCommand", "TwoQuadLoadController",
+    "TwoQuadLoadParams", "trajectories",
 ]

@@ -147,10 +147,14 @@ def _outputs(x, w1: float, w2: float):
 
 
 def _tangent_basis(n) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors spanning n^perp."""
-    a = np.array((1.0, 0.0, 0.0)) if abs(n[0]) < 0.9 else np.array((0.0, 1.0, 0.0))
-    e1 = a - float(a @ n) * n
-    e1 /= np.linalg.norm(e1)
+    """Two unit vectors spanning n^perp (n a unit vector)."""
+    x, y, z = n.tolist()
+    if abs(x) < 0.9:       # e1 = Pi(n) e_x / |.|
+        k = 1.0 / math.sqrt(1.0 - x * x)
+        e1 = np.array((k * (1.0 - x * x), -k * x * y, -k * x * z))
+    else:                  # e1 = Pi(n) e_y / |.|
+        k = 1.0 / math.sqrt(1.0 - y * y)
+        e1 = np.array((-k * x * y, k * (1.0 - y * y), -k * y * z))
     return e1, cross(n, e1)
 
 
@@ -238,27 +242,25 @@ class TwoQuadLoadController:
                 dvec = np.zeros(12)
                 dvec[6 + 3 * i:9 + 3 * i] = e
                 basis.append((i, e, d_outputs(dvec.tolist())))
-        # T(U) = Tc + Tu U and omega_i'(U) = S(n_i)(A_i - a)/L_i, affine in U = (U1, U2)
+        # T(U) = Tc + Tu U (2.7.11); e^T omega_i' = row^T (A_i - a) with row = (e x n_i)/L_i and
+        # A_i - a = U_i/M_i - T_i n_i/M_i - (T_1 n_1 + T_2 n_2)/m; row ⟂ n_i leaves
+        # row^T U_i / M_i - T_j row^T n_j / m (j the other cable; gravity cancels)
         m = prm.m
-        Mz = np.array(((m / prm.M1 + 1.0, c12), (c12, m / prm.M2 + 1.0)))
-        Mi = np.linalg.inv(Mz)
-        Tc = Mi @ np.array((m * prm.L1 * float(om1 @ om1), m * prm.L2 * float(om2 @ om2)))
-        Tu = Mi @ np.block([[m / prm.M1 * n1[None, :], np.zeros((1, 3))],
-                            [np.zeros((1, 3)), m / prm.M2 * n2[None, :]]])          # (2, 6)
+        det = (m / prm.M1 + 1.0) * (m / prm.M2 + 1.0) - c12 * c12
+        Mi = ((m / prm.M2 + 1.0) / det, -c12 / det), (-c12 / det, (m / prm.M1 + 1.0) / det)
+        k1, k2 = m * prm.L1 * float(om1 @ om1), m * prm.L2 * float(om2 @ om2)
+        Tc = (Mi[0][0] * k1 + Mi[0][1] * k2, Mi[1][0] * k1 + Mi[1][1] * k2)
+        Tu = [np.concatenate((Mi[j][0] * m / prm.M1 * n1, Mi[j][1] * m / prm.M2 * n2)) for j in (0, 1)]
         ns, Ms, Ls = (n1, n2), (prm.M1, prm.M2), (prm.L1, prm.L2)
-
-        def rel_acc(i):       # A_i - a = (c, J) with U-Jacobian J (3, 6); gravity cancels
-            Jc = -(np.outer(n1, Tu[0]) + np.outer(n2, Tu[1])) / m - np.outer(ns[i], Tu[i]) / Ms[i]
-            Jc[:, 3 * i:3 * i + 3] += np.eye(3) / Ms[i]
-            cc = -(Tc[0] * n1 + Tc[1] * n2) / m - Tc[i] * ns[i] / Ms[i]
-            return cc, Jc
-        rel = [rel_acc(0), rel_acc(1)]
-        c_out, J_out = drift.copy(), np.zeros((5, 6))
-        for i, e, dy in basis:       # e^T omega_i' = e^T (n_i x r)/L_i = r^T (e x n_i)/L_i, r = A_i - a
-            cc, Jc = rel[i]
+        c_out, J_out = drift, np.zeros((5, 6))
+        for i, e, dy in basis:
+            j = 1 - i
             row = cross(e, ns[i]) / Ls[i]
-            c_out += dy * float(row @ cc)
-            J_out += np.outer(dy, row @ Jc)
+            rn = float(row @ ns[j]) / m
+            srow = -rn * Tu[j]
+            srow[3 * i:3 * i + 3] += row / Ms[i]
+            c_out = c_out - dy * (rn * Tc[j])
+            J_out += np.outer(dy, srow)
         # the targets
         ref = self.trajectory.sample(t)
         g = self._g_e3 + ref.acc
@@ -273,7 +275,7 @@ class TwoQuadLoadController:
         T_load = out.T
         e1, e2 = _tangent_basis(n)
         tau = out.tau
-        A = np.vstack((Tu, e1 @ J_out[:3], e2 @ J_out[:3], J_out[3], J_out[4]))
+        A = np.vstack((Tu[0], Tu[1], e1 @ J_out[:3], e2 @ J_out[:3], J_out[3], J_out[4]))
         b = np.array((m * T_load * w1 / normN - Tc[0], m * T_load * w2 / normN - Tc[1],
                       float(e1 @ tau) - float(e1 @ c_out[:3]), float(e2 @ tau) - float(e2 @ c_out[:3]),
                       tau_theta - c_out[3], tau_psi - c_out[4]))
