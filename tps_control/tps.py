@@ -193,8 +193,10 @@ class TPSController:
             if any(map(float, d_omega)):
                 raise ValueError("V_xbar (torque=False) has no omega block: d_omega must be zero")
             return dot(c.di.q, d_v) + c.Vt1 * c.d_xi_dv(d_v)
-        d_wcl, d_xi = c.d_omega_cl(0.0, (0.0, 0.0, 0.0), d_v, (0.0, 0.0, 0.0))
         d_omega = tuple(map(float, d_omega))
+        if not any(d_v):          # omega_cl and xi do not depend on omega: nothing moves them
+            return self.v_omega * dot(c.e_omega, cross(c.n, d_omega))
+        d_wcl, d_xi = c.d_omega_cl(0.0, (0.0, 0.0, 0.0), d_v, (0.0, 0.0, 0.0))
         return (dot(c.di.q, d_v) + c.Vt1 * d_xi
                 + self.v_omega * dot(c.e_omega, cross(c.n, sub(d_omega, d_wcl))))
 
