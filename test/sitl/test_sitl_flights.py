@@ -9,9 +9,11 @@ test_core_quadrotor / test_core_slung_load).
 
 The shipped scenarios fly lock-step (tps_sim_bridge/sil/lockstep.py): the plant applies the
 setpoint of each mocap frame at capture + lock_step_delay_s (10 ms) and waits for it, so the
-transport is that fixed delay whatever the machine does -- and every flight here runs beside
-a busy loop that takes one of the two cores for the whole flight (``cpu_hog``): pass/fail
-must not depend on how busy the machine is.
+transport is that fixed delay whatever the machine does. One flight of each kind (the
+quadrotor circle at both levels, the slung load of Fig 2.10, the mocap dropout) runs beside a
+busy loop that takes one of the two cores for the whole flight (``cpu_hog``): pass/fail must
+not depend on how busy the machine is, and those show it; the others (the multi-vehicle and
+saturated-law flights) run without it, which halves their wall time.
 
 Tolerances against the in-process simulation (docs/thesis.md, results): the SITL loop adds what the
 in-process one leaves out -- ArduCopter's attitude and rate loops between the force/rate
@@ -62,7 +64,7 @@ def _short(tmp_path, name, fly_s=25.0, settle_s=15.0, extra=None):
     return p
 
 
-@pytest.fixture(autouse=True)
+@pytest.fixture
 def cpu_hog():
     """A busy loop taking one core for the whole test (ended with the test)."""
     hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'], stdin=subprocess.DEVNULL)
@@ -111,6 +113,7 @@ def _tolerance(level):
     return speed * (LOCK_STEP_DELAY_S + 0.0025)
 
 
+@pytest.mark.usefixtures('cpu_hog')
 @pytest.mark.parametrize('level', ['force', 'thrust_rates'])
 def test_quadrotor_circle(tmp_path, ros_env, console_script, level):
     r, result, s, out = _fly(tmp_path, ros_env, console_script, _short(tmp_path, f'quadrotor_circle_{level}'))
@@ -300,6 +303,7 @@ def _inprocess_fig_2_10(fly_s, settle_s, delay_s=0.0):
 FIG_2_10_SITL_MARGIN_M = 0.015
 
 
+@pytest.mark.usefixtures('cpu_hog')
 def test_slung_load_circle_fig_2_10(tmp_path, ros_env, console_script):
     fly_s, settle_s = 25.0, 15.0
     scn = _short(tmp_path, 'slung_load_circle', fly_s, settle_s,
@@ -361,6 +365,7 @@ def _stamps(bag, topic, clock=False):
     return np.array(out)
 
 
+@pytest.mark.usefixtures('cpu_hog')
 def test_mocap_dropout_lands_through_the_failsafe_ladder(tmp_path, ros_env, console_script):
     r, result, s, out = _fly(tmp_path, ros_env, console_script, SCENARIOS / 'quadrotor_mocap_dropout.yaml')
     assert r.returncode == 0, _explain(r, result)
