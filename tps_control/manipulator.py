@@ -176,7 +176,12 @@ class ManipulatorController:
         self.k_yaw = positive("k_yaw", k_yaw)
 
     def set_params(self, params: ManipulatorParams) -> None:
-        """New masses (a grasp or a release): the centre of mass and its reference follow."""
+        """New end mass (a grasp or a release): the centre of mass and its reference follow.
+        The vehicle and the bar are the same: another M, L or gravity is refused."""
+        old = self.params
+        if (params.M, params.L, params.gravity) != (old.M, old.L, old.gravity):
+            raise ValueError(f"set_params changes the end mass only: M, L, gravity are "
+                             f"({old.M}, {old.L}, {old.gravity}), got ({params.M}, {params.L}, {params.gravity})")
         self.params = params
 
     def update(self, t: float, P, V, p, v, r) -> ManipulatorCommand:

@@ -70,12 +70,14 @@ class ManipulatorPlant:
         self.t = float(t)
 
     def set_end_mass(self, m: float) -> None:
-        """A grasp (m grows: the object at rest joins, momentum kept) or a release (the end's
-        velocity unchanged)."""
+        """A grasp (m grows: the object at rest joins the end, momentum kept; the bar then
+        passes an impulse along itself, mass-weighted, so that V - v stays across it) or a
+        release (the end's velocity unchanged)."""
         m = positive("m", m)
         if m > self.params.m:
             self.state.v = self.state.v * (self.params.m / m)
         self.params = self.params.with_end_mass(m)
+        self._project(self.state)
 
     def advance(self, duration: float, U: float, varpi, tau, max_step: float = 1e-3) -> None:
         """Hold the inputs for ``duration`` s, in steps of at most ``max_step``."""

@@ -219,7 +219,7 @@ def fly_manipulator(controller: ManipulatorController, plant: ManipulatorPlant, 
     None: the continuous-time loop of 2.6.6, the law evaluated at every RK4 stage and b_hat
     integrated with the state (b_hat' = (k_b/2) Proj(y, b_hat), (2.6.31)), step
     ``physics_step``. ``between(t, plant, controller)``, if given, runs before each sample (a
-    mission: grasps, releases, new references)."""
+    mission: grasps, releases, new references) -- in the continuous loop before each step."""
     rows = []
 
     def row(t, s, cmd):
@@ -251,6 +251,9 @@ def fly_manipulator(controller: ManipulatorController, plant: ManipulatorPlant, 
     steps = int(round(duration / h))
     x = np.append(plant.state.vector(), 0.0 if est is None else est.b_hat)
     for k in range(steps + 1):
+        if between is not None:
+            between(plant.t, plant, controller)
+            x = np.append(plant.state.vector(), x[15])
         t = plant.t
         k1, cmd = f(t, x)
         if k % log_every == 0 or k == steps:
