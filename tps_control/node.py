@@ -38,7 +38,7 @@ def make_node_class():
     from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
-    from std_msgs.msg import Bool, Float64MultiArray, String
+    from std_msgs.msg import Bool, Float64, Float64MultiArray, String
     from std_srvs.srv import Trigger
 
     from tps_control.app import safety
@@ -84,9 +84,9 @@ def make_node_class():
         def _setup_io(self, cfg, Adapter):
             resolve = self.resolve_topic_name
             self.gates = {"vehicle": OdometryGate(cfg.checks, cfg.body_frame, resolve(cfg.odom_topic))}
-            if "load" in Adapter.inputs:
-                self.gates["load"] = OdometryGate(cfg.checks, cfg.values["load_frame"],
-                                                  resolve(cfg.load_odom_topic))
+            for name in Adapter.inputs[1:]:      # 'load', or another vehicle: its own parameters
+                topic = cfg.load_odom_topic if name == "load" else cfg.values[f"{name}_odom_topic"]
+                self.gates[name] = OdometryGate(cfg.checks, cfg.values[f"{name}_frame"], resolve(topic))
             for name, gate in self.gates.items():   # raw: unpacked by tps_shell.cdr
                 self.create_subscription(Odometry, gate.topic, lambda m, g=gate: self._on_odom(g, m),
                                          sensor_qos, raw=True)
@@ -101,6 +101,17 @@ def make_node_class():
             else:
                 name = "setpoint/force" if self.level == "force" else "setpoint/thrust_torque"
                 self.setpoint_pub = self.create_publisher(WrenchStamped, name, setpoint_qos)
+            # further vehicles of the system (force level): one stream each, same limits and stamp
+            self.other_pubs = [self.create_publisher(WrenchStamped, cfg.values[f"{name}_setpoint_topic"],
+                                                     setpoint_qos) for name in Adapter.outputs]
+            # a manipulator's torque goes to the plant's joint input (the autopilot has none)
+            self.joint_pub = None
+            if "joint_torque_topic" in cfg.values:
+                self.joint_pub = self.create_publisher(WrenchStamped, cfg.values["joint_torque_topic"], setpoint_qos)
+                self.joint_enc = cdr.Vector6StampedEncoder(cfg.checks.world_frame)
+            if cfg.values.get("load_mass_topic") and hasattr(self.adapter, "set_load_mass"):
+                self.create_subscription(Float64, cfg.values["load_mass_topic"], self._on_load_mass,
+                                         qos.reliable(10))
             # setpoints and state rows go out serialized (tps_shell.cdr): same bytes, no
             # Python message object per evaluation
             self.setpoint_enc = cdr.Vector6StampedEncoder(
@@ -239,11 +250,17 @@ def make_node_class():
                 lim = safety.limit(cmd.force_world, cmd.thrust, self.cfg.limits,
                                    shape_force=self.level == "force")
                 out = self._setpoint_values(cmd, lim)
+                others = [safety.limit(o.force_world, o.thrust, self.cfg.limits, shape_force=True)
+                          for o in cmd.others]
+                other_out = [(*o_lim.force_world, o.yaw_reference) for o, o_lim in zip(cmd.others, others)]
                 state = (t, samples["vehicle"].stamp, now - samples["vehicle"].stamp,
                          lim.thrust, lim.tilt, float(lim.thrust_saturated),
                          float(lim.tilt_saturated), *cmd.monitor)
-                if not all(map(math.isfinite, (*out, *state))):
-                    raise ValueError(f"non-finite output {out} / state {state}")
+                if len(other_out) != len(self.other_pubs):
+                    raise ValueError(f"{len(other_out)} further setpoints for {len(self.other_pubs)} outputs")
+                joint = () if cmd.joint_torque is None else tuple(float(x) for x in cmd.joint_torque)
+                if not all(map(math.isfinite, (*out, *state, *(x for o in other_out for x in o), *joint))):
+                    raise ValueError(f"non-finite output {out} {other_out} {joint} / state {state}")
             except ValueError as err:  # ControllerInputError, ControllerDomainError, ...
                 self._counts["core_errors"] += 1
                 self._last_core_error = str(err)
@@ -252,7 +269,14 @@ def make_node_class():
                 self.sup.fault(str(err))
                 return
             self._compute_s.append(time.perf_counter() - c0)
+            sec, nsec = stamps.split_ns(samples["vehicle"].stamp_ns)
+            if joint and self.joint_pub is not None:    # torque field: the manipulator's torque, world
+                self.joint_pub.publish(self.joint_enc.encode(sec, nsec, (0.0, 0.0, 0.0), joint))
             self._publish_setpoint(out, samples["vehicle"].stamp_ns)
+            for pub, o, o_lim in zip(self.other_pubs, other_out, others):
+                pub.publish(self.setpoint_enc.encode(sec, nsec, o[:3], (0.0, 0.0, o[3])))
+                self._counts["sat_thrust"] += o_lim.thrust_saturated
+                self._counts["sat_tilt"] += o_lim.tilt_saturated
             self.state_pub.publish(self.state_enc.encode(state))
             self._counts["published"] += 1
             self._counts["sat_thrust"] += lim.thrust_saturated
@@ -296,6 +320,15 @@ def make_node_class():
             response.success, response.message = ok, message
             self.get_logger().info(f"controller/{name}: success={ok} {message}")
             return response
+
+        def _on_load_mass(self, msg):
+            """A grasp or a release: the manipulator law's end mass follows."""
+            try:
+                what = self.adapter.set_load_mass(msg.data)
+            except ValueError as err:
+                self.get_logger().warning(f"end mass on {self.cfg.values['load_mass_topic']} refused: {err}")
+                return
+            self.get_logger().info(f"{what} ({self.cfg.values['load_mass_topic']})")
 
         def _on_reset(self, request, response):
             response.success, response.message = self.adapter.reset_estimator()

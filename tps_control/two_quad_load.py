@@ -95,6 +95,7 @@ class TwoQuadLoadCommand:
     reference: np.ndarray       # p_star (m)
     direction: np.ndarray       # n (2.7.18)
     singular_margin: float      # min(sin theta, |n1^T n|, |n2^T n|): distance to (2.7.17)
+    yaw_reference: float        # the trajectory's heading (rad): the law leaves the vehicles' yaw free
     tps: TPSOutput
 
 
@@ -284,4 +285,4 @@ class TwoQuadLoadController:
             force1_world=U[:3], force2_world=U[3:], tensions=(m * T_load * w1 / normN, m * T_load * w2 / normN),
             cable_angle=theta, cable_angle_reference=th_s, rotation_rate=om_psi, lyapunov=out.V,
             lyapunov_rate=out.W, position_error=p - ref.pos, reference=ref.pos, direction=n,
-            singular_margin=margin, tps=out)
+            singular_margin=margin, yaw_reference=float(ref.yaw[0]), tps=out)

@@ -1,9 +1,15 @@
 """The system-adapter interface of the controller node (no rclpy).
 
-An adapter names the odometry inputs it needs (``inputs``: 'vehicle', and 'load' for load
-systems), the output levels it supports, its own parameters, builds its core controller
-from a ControllerConfig, and maps (t, samples) to a :class:`Command` that the node turns
-into setpoint messages. The adapters are listed in tps_control.app.systems.REGISTRY.
+An adapter names the odometry inputs it needs (``inputs``: 'vehicle', 'load' for load
+systems, any other name ``x`` read from its parameters ``x_odom_topic`` and ``x_frame``), the
+output levels it supports, its own parameters, builds its core controller from a
+ControllerConfig, and maps (t, samples) to a :class:`Command` that the node turns into
+setpoint messages. ``outputs`` names further vehicles it commands (force level): the node
+publishes each on the adapter's parameter ``x_setpoint_topic``, with the same limits and
+stamp as the first; when the output is withheld, it is withheld for all. ``joint_torque`` (a
+manipulator's torque) the node publishes on the adapter's ``joint_torque_topic`` for the
+plant; an adapter with ``set_load_mass`` follows a grasp or a release on its
+``load_mass_topic``. The adapters are listed in tps_control.app.systems.REGISTRY.
 """
 from __future__ import annotations
 
@@ -20,6 +26,15 @@ COMMON_STATE_LABELS = ("t", "stamp", "age", "thrust", "tilt", "sat_thrust", "sat
 
 
 @dataclass(frozen=True)
+class VehicleSetpoint:
+    """A force-level command for one more vehicle (an adapter's ``outputs``). N, rad, world."""
+
+    force_world: np.ndarray
+    thrust: float
+    yaw_reference: float
+
+
+@dataclass(frozen=True)
 class Command:
     """A system's command in node terms. N, N m, rad/s, world ENU / body FLU."""
 
@@ -29,6 +44,8 @@ class Command:
     torque: np.ndarray | None  # body FLU (N m), or None
     yaw_reference: float  # psi_star (rad)
     monitor: tuple = field(default=())  # the adapter's state values, in its state_labels order
+    others: tuple = field(default=())  # VehicleSetpoint per name in the adapter's ``outputs``
+    joint_torque: np.ndarray | None = None  # a manipulator's torque, world (N m): for the plant's input
 
 
 class SystemAdapter:
@@ -36,6 +53,7 @@ class SystemAdapter:
 
     name = ""
     inputs: tuple[str, ...] = ("vehicle",)
+    outputs: tuple[str, ...] = ()  # further vehicles commanded (Command.others, in this order)
     levels: tuple[str, ...] = ()
     params: tuple = ()  # extra ParamSpecs
     state_labels: tuple[str, ...] = ()
