@@ -100,7 +100,9 @@ class _Signals:
             raise KeyboardInterrupt
 
 
-def make_runner_node(ctx, vehicle: str, node_name: str = 'tps_sitl'):
+def make_runner_node(ctx, vehicle: str, node_name: str = 'tps_sitl', controller_ns: str | None = None):
+    """The runner's node for one vehicle: its bridge in /<vehicle>, its controller in
+    ``controller_ns`` (default the same; another vehicle's when one controller flies both)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
@@ -112,6 +114,7 @@ def make_runner_node(ctx, vehicle: str, node_name: str = 'tps_sitl'):
 
     latched, events, sensor, clock_qos = qos.latched(1), qos.latched(50), qos.sensor(5), qos.clock()
     ns = f'/{vehicle}'
+    cns = controller_ns or ns
 
     class Runner:
         def __init__(self):
@@ -125,7 +128,7 @@ def make_runner_node(ctx, vehicle: str, node_name: str = 'tps_sitl'):
             n.create_subscription(String, f'{ns}/mavlink/mode', lambda m: setattr(self.obs, 'mode', m.data), latched)
             n.create_subscription(Bool, f'{ns}/mavlink/armed', lambda m: setattr(self.obs, 'armed', m.data), latched)
             n.create_subscription(String, f'{ns}/mavlink/failsafe', lambda m: self.failsafe.append(m.data), events)
-            n.create_subscription(String, f'{ns}/controller/status',
+            n.create_subscription(String, f'{cns}/controller/status',
                                   lambda m: setattr(self, 'controller_status', m.data), latched)
             # altitude as the autopilot reports it (bridge telemetry, ~10 Hz): cheap to follow, and
             # it keeps coming while the mocap is out
@@ -156,8 +159,11 @@ def make_runner_node(ctx, vehicle: str, node_name: str = 'tps_sitl'):
             self.obs.controller_status = self.controller_status
             return self.obs
 
+        def _full(self, name):
+            return f'{cns if name.startswith("controller/") else ns}/{name}'
+
         def call(self, name):
-            full = f'{ns}/{name}'
+            full = self._full(name)
             if full not in self.clients:
                 self.clients[full] = self.node.create_client(Trigger, full)
             self.pending = [name, None, time.monotonic()]
@@ -167,13 +173,14 @@ def make_runner_node(ctx, vehicle: str, node_name: str = 'tps_sitl'):
             if self.pending is None:
                 return None
             name, fut, since = self.pending
-            cli = self.clients[f'{ns}/{name}']
+            full = self._full(name)
+            cli = self.clients[full]
             if fut is None:
                 if cli.service_is_ready():
                     self.pending[1] = cli.call_async(Trigger.Request())
                 elif time.monotonic() - since > CALL_TIMEOUT_S:
                     self.pending = None
-                    return name, False, f'service {ns}/{name} not available after {CALL_TIMEOUT_S:g} s'
+                    return name, False, f'service {full} not available after {CALL_TIMEOUT_S:g} s'
                 return None
             if fut.done():
                 self.pending = None
@@ -181,7 +188,7 @@ def make_runner_node(ctx, vehicle: str, node_name: str = 'tps_sitl'):
                 return name, bool(r.success), r.message
             if time.monotonic() - since > CALL_TIMEOUT_S:
                 self.pending = None
-                return name, False, f'no answer from {ns}/{name} within {CALL_TIMEOUT_S:g} s'
+                return name, False, f'no answer from {full} within {CALL_TIMEOUT_S:g} s'
             return None
 
     return Runner()
@@ -357,7 +364,8 @@ def run(args) -> int:
     try:
         ex = make_executor(context=ctx)
         for v in names:
-            runners[v] = make_runner_node(ctx, v, f'tps_sitl_{v}' if several else 'tps_sitl')
+            runners[v] = make_runner_node(ctx, v, f'tps_sitl_{v}' if several else 'tps_sitl',
+                                          scn.controller_namespace(v))
             ex.add_node(runners[v].node)
         flights = [(runners[v], missions[v], Progress(sys.stderr, f'{scn.name}/{v}' if several else scn.name,
                                                        len(missions[v].steps))) for v in names]

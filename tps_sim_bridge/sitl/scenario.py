@@ -9,8 +9,9 @@ and the launch file (launch/sitl.launch.py) both build their node list with
   ``/<vehicle>/mavlink/*``, odometry ``/<vehicle>/odom``); or
 * ``vehicles``: several vehicles in one ``sil_plant`` world, a list of {``name`` (the
   namespace), ``initial_position`` [x, y, z] (m, ENU), ``initial_rpy`` [roll, pitch, yaw]
-  (rad, default level), ``nodes``: {node: {``parameters``:
-  overrides for this vehicle}}}. Nodes marked ``per_vehicle: true`` are templates: one
+  (rad, default level), ``controller`` (the vehicle whose namespace holds the tps_controller
+  that flies this one, default its own: one controller for two vehicles sharing a load),
+  ``nodes``: {node: {``parameters``: overrides for this vehicle}}}. Nodes marked ``per_vehicle: true`` are templates: one
   instance per vehicle, named ``<node>_<vehicle>``, in namespace ``/<vehicle>``, with
   ``{vehicle}`` in their string parameters replaced; the others (the plant, mocap_ingest with
   every body) are shared. The plant gets ``vehicle_names``, ``vehicle.initial_positions`` and
@@ -76,7 +77,7 @@ TOP_KEYS = {'name', 'description', 'vehicle', 'vehicles', 'real_time_factor', 'l
             'compose', 'nodes', 'mission', 'faults',
             'record', 'report', 'pass_criteria', 'startup_timeout_s'}
 NODE_KEYS = {'executable', 'params_file', 'namespace', 'parameters', 'link', 'per_vehicle'}
-VEHICLE_KEYS = {'name', 'initial_position', 'initial_rpy', 'nodes'}
+VEHICLE_KEYS = {'name', 'initial_position', 'initial_rpy', 'nodes', 'controller'}
 
 # step -> {key: (kind, default)}; kind 'pos' number > 0, 'nonneg' number >= 0, 'num', 'bool'
 _T = ('pos', 30.0)
@@ -164,10 +165,15 @@ class Scenario:
     lock_step_delay_s: float = 0.010
     compose: tuple = ()          # node names run in one tps_compose process
     vehicles: tuple = ()         # (name, [x, y, z, roll, pitch, yaw]) per vehicle of a world scenario
+    controllers: tuple = ()      # (vehicle, the vehicle whose controller flies it) where not its own
 
     @property
     def vehicle_names(self) -> list:
         return [v for v, _ in self.vehicles] or [self.vehicle]
+
+    def controller_namespace(self, vehicle: str) -> str:
+        """Where the tps_controller flying ``vehicle`` lives (its controller/* services)."""
+        return '/' + dict(self.controllers).get(vehicle, vehicle)
 
     def mission_of(self, vehicle: str) -> list:
         """The steps that vehicle flies."""
@@ -417,7 +423,7 @@ def load(path) -> Scenario:
     compose = [x for c in compose for x in ([f'{c}_{v}' for v, _ in vehicles] if c in templates else [c])]
     scn = Scenario(path, name, raw.get('description', '') or '', vehicle, rtf, nodes, mission, faults,
                    topics, storage, settle, b_true, crits, startup, raw, lock, delay, tuple(compose),
-                   tuple(vehicles))
+                   tuple(vehicles), _controllers(path, raw, [v for v, _ in vehicles]))
     for i, st in enumerate(mission):
         if st.vehicle is not None and st.vehicle not in scn.vehicle_names:
             _fail(path, f'mission[{i}].vehicle', f'{st.vehicle!r} is not a vehicle of this scenario')
@@ -451,6 +457,18 @@ def _vehicles(path, raw) -> list:
         out.append((name, [_number(path, f'{where}.initial_position', x, 'num') for x in pos]
                     + [_number(path, f'{where}.initial_rpy', x, 'num') for x in rpy]))
     return out
+
+
+def _controllers(path, raw, names: list) -> tuple:
+    """((vehicle, controller vehicle), ...) for the vehicles flown by another's controller."""
+    out = []
+    for i, v in enumerate(raw.get('vehicles') or ()):
+        c = v.get('controller', v['name'])
+        if c not in names:
+            _fail(path, f'vehicles[{i}].controller', f'{c!r} is not a vehicle of this scenario ({names})')
+        if c != v['name']:
+            out.append((v['name'], c))
+    return tuple(out)
 
 
 def _instantiate(path, nodes: list, vehicles: list, raw: dict) -> list:

@@ -54,7 +54,7 @@ TWO_QUAD_PARAMS = (
 )
 
 STATE_LABELS = ("e_x", "e_y", "e_z", "e_norm", "V", "W", "theta_deg", "theta_ref_deg", "omega_psi",
-                "tension_1", "tension_2", "singular_margin", "ref_x", "ref_y", "ref_z")
+                "tension_1", "tension_2", "singular_margin", "ref_x", "ref_y", "ref_z", "yaw_ref")
 
 
 class TwoQuadLoadAdapter(SystemAdapter):
@@ -94,7 +94,7 @@ class TwoQuadLoadAdapter(SystemAdapter):
         e = cmd.position_error
         monitor = (*e, float(np.linalg.norm(e)), cmd.lyapunov, cmd.lyapunov_rate, math.degrees(cmd.cable_angle),
                    math.degrees(cmd.cable_angle_reference), cmd.rotation_rate, *cmd.tensions,
-                   cmd.singular_margin, *cmd.reference)
+                   cmd.singular_margin, *cmd.reference, cmd.yaw_reference)
         f1, f2 = cmd.force1_world, cmd.force2_world
         return Command(f1, float(np.linalg.norm(f1)), None, None, cmd.yaw_reference, monitor,
                        others=(VehicleSetpoint(f2, float(np.linalg.norm(f2)), cmd.yaw_reference),))
