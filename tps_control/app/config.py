@@ -34,7 +34,7 @@ def _p(name, kind, description, default=REQUIRED, lo=None, hi=None, lo_open=Fals
 
 COMMON_PARAMS: tuple[ParamSpec, ...] = (
     _p("system", STRING, "controlled system: a name registered in tps_control.app.systems "
-       "(quadrotor, slung_load, slung_load_saturated)"),
+       "(quadrotor, slung_load, slung_load_saturated, manipulator, two_quad_load)"),
     _p("output_level", STRING, "setpoint kind: force (world force + yaw), thrust_rates "
        "(thrust + body rates) or torque (thrust + body torque)"),
     _p("rate_hz", DOUBLE, "control loop rate (Hz), timer-driven on the node clock", lo=0.0, hi=1000.0,
@@ -45,7 +45,8 @@ COMMON_PARAMS: tuple[ParamSpec, ...] = (
        "request going; 'timer': evaluate on a rate_hz timer only", "odometry"),
     _p("odom_topic", STRING, "vehicle odometry (nav_msgs/Odometry, pose world ENU, twist in the "
        "body frame)", "odom"),
-    _p("load_odom_topic", STRING, "load odometry, used by load systems only", "/load/odom"),
+    _p("load_odom_topic", STRING, "load odometry, used by load systems only (the manipulator's: "
+       "its end mass)", "/load/odom"),
     _p("yaw_reference_topic", STRING, "'' = the trajectory's yaw; else a geometry_msgs/Vector3Stamped "
        "topic whose x is the yaw reference psi_star (rad, ENU) and y its rate (rad/s), e.g. a "
        "sync_agent's (law heading): while fresh it replaces the trajectory's yaw in every mode", ""),

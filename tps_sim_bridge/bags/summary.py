@@ -13,6 +13,8 @@ Conventions (also in docs/interfaces.md):
 * cable angles: load position interpolated at the vehicle stamps, over the same
   settling window (from the first TRACKING row + settle_time to the last TRACKING row:
   not the landing, where the cable goes slack);
+* orientation error (a manipulator, thesis 2.6): the state column ``n_err`` = |n - n_star| (the
+  measured bar direction against its reference) over the tracking error's rows;
 * estimator error: state columns ``b_hat*`` against ``b_true`` (given) or ``b_true*`` columns;
 * latency: setpoint receive time minus the odometry stamp it carries;
 * dropped: bag_record's counts, and gaps in each odometry / setpoint stamp sequence.
@@ -135,6 +137,20 @@ def cable(fl: Flight, ns: str, start: float, settle_time: float, end: float = ma
             "std_y_deg": float(std[1]), "std_max_deg": float(np.max(std)),
             "max_total_deg": float(deg[:, 2].max()) if len(deg) else math.nan,
             "_t": t_axis, "_angles": ang}
+
+
+def orientation(fl: Flight, ns: str, settle_time: float) -> dict | None:
+    """|n - n_star| of a manipulator (controller/state column n_err) over the TRACKING rows with
+    t >= settle_time; None without that column."""
+    st = fl.state.get(ns)
+    if st is None or "n_err" not in st.labels or st.col("t") is None:
+        return None
+    mode, _ = modes(fl, ns)
+    e, t = st.col("n_err"), st.col("t")
+    window = (mode == "TRACKING") & metrics.after(t, settle_time)
+    rms, mx = metrics.rms_max(e[window])
+    return {"settle_time_s": settle_time, "samples": int(window.sum()), "rms": rms, "max": mx,
+            "rms_deg": math.degrees(2 * math.asin(min(rms / 2, 1.0))) if rms == rms else math.nan}
 
 
 def estimator(fl: Flight, ns: str, b_true, settle_time: float) -> dict | None:
@@ -282,6 +298,9 @@ def summarize(fl: Flight, settle_time: float = 5.0, b_true=None, sync_threshold:
         if cb is not None:
             a["cable"] = {"t": cb.pop("_t"), "angles": cb.pop("_angles")}
         v["cable_angles"] = cb
+        ori = orientation(fl, ns, settle_time)
+        if ori is not None:
+            v["orientation_error"] = ori
         es = estimator(fl, ns, b_true, settle_time)
         if es is not None:
             a["estimator"] = {k[1:]: es.pop(k) for k in ("_t", "_b_hat", "_truth")}
@@ -333,6 +352,11 @@ def markdown(s: dict) -> str:
             to = "the end" if cb.get("to_s") is None else f"{cb['to_s']:.1f} s"
             L.append(f"* cable angle std from {cb['from_s']:.1f} s to {to}: x {f(cb['std_x_deg'], ' deg')}, "
                      f"y {f(cb['std_y_deg'], ' deg')} (max total {f(cb['max_total_deg'], ' deg')})")
+        ori = v.get("orientation_error")
+        if ori:
+            L.append(f"* manipulator direction error |n - n_star| (TRACKING rows with t >= "
+                     f"{ori['settle_time_s']:g} s, {ori['samples']} samples): RMS {f(ori['rms'])} "
+                     f"({f(ori['rms_deg'], ' deg')}), max {f(ori['max'])}")
         es = v["estimator"]
         if es:
             if es.get("truth"):

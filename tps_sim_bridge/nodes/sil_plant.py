@@ -14,6 +14,11 @@ Publishes (names relative to the node namespace unless absolute):
 * with ``torque_topic_format`` (e.g. ``/{vehicle}/torque_command``) it subscribes one
   geometry_msgs/WrenchStamped per vehicle: the plant's torque input (body torque, stamp =
   the mocap frame answered), replacing the emulated inner loops' torque while fresh;
+* for every manipulator vehicle (``system: manipulator``) it subscribes
+  ``joint_torque_topic_format`` (default ``/{vehicle}/joint_torque``) geometry_msgs/WrenchStamped:
+  the joint torque on the bar (torque, N m world ENU; stamp = the mocap frame answered; zero
+  once older than ``joint_torque_timeout_s``), and ``load_mass_topic_format`` (default
+  ``/{vehicle}/load_mass``) std_msgs/Float64: the end mass in kg, a grasp or a release at once;
 * ``ground_truth_topic_format`` (default ``/{body}/ground_truth``) nav_msgs/Odometry at each
   capture instant, exact pose; twist (vehicle only; zero for other bodies) in the child
   frame ``{body}/base_link`` (FLU), as Odometry defines it (best effort, keep last 10).
@@ -77,6 +82,18 @@ def make_node_class():
                 for v in self.plant.vehicles:
                     self.create_subscription(WrenchStamped, self.p['torque_topic_format'].format(vehicle=v.name),
                                              lambda m, v=v: self._on_torque(v, m), sensor_qos, raw=True)
+            # a manipulator's joint torque and end mass: the plant's own inputs (ArduPilot has neither)
+            self.joint_inputs = [v for v in self.plant.vehicles if v.manipulator is not None]
+            if self.joint_inputs and self.p['joint_torque_topic_format']:
+                from geometry_msgs.msg import WrenchStamped
+                for v in self.joint_inputs:
+                    self.create_subscription(WrenchStamped, self.p['joint_torque_topic_format'].format(vehicle=v.name),
+                                             lambda m, v=v: self._on_joint_torque(v, m), sensor_qos, raw=True)
+            if self.joint_inputs and self.p['load_mass_topic_format']:
+                from std_msgs.msg import Float64
+                for v in self.joint_inputs:
+                    self.create_subscription(Float64, self.p['load_mass_topic_format'].format(vehicle=v.name),
+                                             lambda m, v=v: self._on_load_mass(v, m), qos.reliable(10))
             self._next_clock = self.plant.t
             self._events_seen = [0] * len(self.plant.vehicles)
 
@@ -90,6 +107,21 @@ def make_node_class():
                 vehicle.external_torque(m.stamp.ns * 1e-9, m.second, self.plant.t)
             except ValueError as e:
                 self.get_logger().warning(f'torque input {vehicle.name}: dropped: {e}')
+
+        def _on_joint_torque(self, vehicle, raw):
+            m = cdr.decode_vector6_stamped(raw)
+            try:
+                vehicle.joint_torque(m.stamp.ns * 1e-9, m.second, self.plant.t)
+            except ValueError as e:
+                self.get_logger().warning(f'joint torque input {vehicle.name}: dropped: {e}')
+
+        def _on_load_mass(self, vehicle, msg):
+            try:
+                vehicle.load_mass(msg.data)
+            except ValueError as e:
+                self.get_logger().warning(f'end mass input {vehicle.name}: dropped: {e}')
+                return
+            self.get_logger().info(f'{vehicle.name}: end mass {msg.data:g} kg at sim t={self.plant.t:.3f} s')
 
         # -- publishing -------------------------------------------------------------
         @staticmethod
@@ -180,7 +212,8 @@ def _run(node, executor, signals) -> int:
               f'max {1e3 * lat[-1]:.2f} ms, n {len(lat)}', flush=True)
     print(f'{NODE_NAME}: stopped at sim t={plant.t:.3f} s, achieved real-time factor {achieved:.3f}'
           + (''.join(f', lock-step{" " + v.name if len(plant.vehicles) > 1 else ""} {v.lockstep.counts}'
-                     for v in plant.vehicles if v.lockstep)),
+                     for v in plant.vehicles if v.lockstep))
+          + ''.join(f', joint input {v.name} {v.joint_counts}' for v in plant.vehicles if v.manipulator is not None),
           flush=True)
     return EXIT_OK
 
@@ -217,6 +250,12 @@ def _wait_for_chain(node, executor, signals) -> None:
             # the answers come over DDS too (the torque input): hand the wait to the executor,
             # which handles one callback per spin -- ten stands answer ten per frame
             executor.spin_once(timeout_sec=min(0.002, max(0.0, deadline - now)))
+            plant.receive(plant.t)
+            continue
+        if node.joint_inputs:
+            # a manipulator's frame is answered over MAVLink and DDS (its joint torque): both
+            executor.spin_once(timeout_sec=min(0.0005, max(0.0, deadline - now)))
+            wait_any([v.link for v in plant.vehicles], min(0.0005, max(0.0, deadline - time.monotonic())))
             plant.receive(plant.t)
             continue
         wait_any([v.link for v in plant.vehicles], min(deadline, next_spin) - now)

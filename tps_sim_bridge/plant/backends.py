@@ -4,7 +4,8 @@ A backend advances the vehicle under collective thrust (N, along body z) and bod
 (N m, FLU) -- what an autopilot's mixer asks of the motors -- and reports the vehicle's
 rigid-body state and the pose of every tracked body (for simulated mocap). Adding a
 system is one new class with this interface plus its parameters; ``make_backend`` maps
-a name to it. The two_quad_load backends hold two vehicles: they have the multi-vehicle
+a name to it. The manipulator backends (thesis 2.6) also take ``set_joint_torque`` (world
+N m, held) and ``set_load_mass`` (a grasp or a release). The two_quad_load backends hold two vehicles: they have the multi-vehicle
 interface of tps_sim_bridge.plant.world (``step_vehicles``, ``vehicle_state(i)``), which
 stepping several vehicles together (``world.World``) uses for every kind.
 
@@ -129,6 +130,8 @@ BACKENDS = {
     ("mujoco", "attitude_stand"): _lazy(".mujoco_backend", "MujocoAttitudeStand"),
     ("model", "two_quad_load"): _lazy(".two_quad_load", "TwoQuadLoadModel"),
     ("mujoco", "two_quad_load"): _lazy(".mujoco_backend", "MujocoTwoQuadLoad"),
+    ("model", "manipulator"): _lazy(".quadrotor_manipulator", "QuadrotorManipulatorModel"),
+    ("mujoco", "manipulator"): _lazy(".mujoco_backend", "MujocoManipulator"),
 }
 
 

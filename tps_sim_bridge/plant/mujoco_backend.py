@@ -3,11 +3,13 @@
 ``mujoco_models``).
 
 One class, :class:`MujocoWorld`, holds any number of vehicles (free bodies, or on a ball
-joint: attitude stands) and loads on cables, stepped together in one MjModel -- vehicles
+joint: attitude stands), loads on cables and manipulators (a child body of a vehicle on a
+ball joint at its centre of mass, thesis 2.6), stepped together in one MjModel -- vehicles
 of one world can touch each other. The kinds are configurations of it: ``MujocoQuadrotor``,
-``MujocoSlungLoad``, ``MujocoAttitudeStand`` (the PhysicsBackend interface, the constructor
-keywords of ``QuadrotorModel`` / ``QuadrotorLoadModel`` / ``AttitudeStandModel``) and
-``MujocoTwoQuadLoad`` (the multi-vehicle interface of ``TwoQuadLoadModel``). MuJoCo advances with its RK4 integrator (the model backends are
+``MujocoSlungLoad``, ``MujocoAttitudeStand``, ``MujocoManipulator`` (the PhysicsBackend
+interface, the constructor keywords of ``QuadrotorModel`` / ``QuadrotorLoadModel`` /
+``AttitudeStandModel`` / ``QuadrotorManipulatorModel``) and ``MujocoTwoQuadLoad`` (the
+multi-vehicle interface of ``TwoQuadLoadModel``). MuJoCo advances with its RK4 integrator (the model backends are
 RKMK4 too) in steps of at most ``timestep`` (default 1 ms): ``step(dt, ...)`` takes
 ceil(dt / timestep) equal substeps (so 1 kHz is 1 ms steps, and the 1200 Hz of ArduPilot's
 SITL lock-step is 1/1200 s steps).
@@ -17,6 +19,15 @@ qvel is (linear velocity world, angular velocity in the body frame) -- so
 RigidBodyState(p, v, R, omega) reads straight off it; omega is body FLU like the models'.
 A ball joint's qpos is the quaternion relative to the body's initial frame (the body is
 created with identity orientation, so it is body-to-world) and qvel the body angular velocity.
+A manipulator's ball joint: qvel is its angular velocity relative to the vehicle, in its own
+frame; the end mass's position and velocity are read at its end site. Its joint torque
+(world) is applied per substep as xfrc_applied, Pi(n) tau on the manipulator and -Pi(n) tau
+on the vehicle (the part along the bar dropped, as in the model; with reaction "none" nothing
+on the vehicle); an impulse on a vehicle
+with a manipulator or on the end mass goes through the mechanism (dqvel = M^-1 J^T impulse),
+so the bar passes its radial part on; a grasp / release changes the end body's mass
+(``set_load_mass``: mj_setConst, the state kept) and, for a grasp, applies the impulse
+-(m_new - m_old) v_end of the object at rest joining it.
 
 Inertia: MuJoCo accepts only physical inertias (each principal moment at most the sum of
 the other two). The RotorS "iris" figures the project uses (IRIS_INERTIA) violate that
@@ -40,9 +51,11 @@ from tps_control.errors import finite_scalar, finite_vector, positive
 from tps_control.geometry import is_rotation, rot_to_quat
 
 from tps_sim_bridge.plant.backends import RigidBodyState
-from tps_sim_bridge.plant.mujoco_models import LOAD_RADIUS, cable_name, world_xml
+from tps_sim_bridge.plant.mujoco_models import LOAD_RADIUS, cable_name, manipulator_gear_height, world_xml
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
 from tps_sim_bridge.plant.quadrotor_load import default_load_position
+from tps_sim_bridge.plant.quadrotor_manipulator import (JOINT_TORQUE_MAX, REACTIONS, clip_norm, grasp_velocity,
+                                                        initial_end_position, perpendicular)
 from tps_sim_bridge.plant.two_quad_load import default_two_load_position
 
 _E3 = np.array((0.0, 0.0, 1.0))
@@ -97,25 +110,43 @@ def _wxyz(R: np.ndarray) -> np.ndarray:
     return np.array((w, x, y, z))
 
 
+def _frame_with_z(n: np.ndarray) -> np.ndarray:
+    """A rotation whose third column is the unit vector n."""
+    z = np.asarray(n, float) / np.linalg.norm(n)
+    a = np.array((1.0, 0.0, 0.0)) if abs(z[0]) < 0.9 else np.array((0.0, 1.0, 0.0))
+    x = np.cross(a, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack((x, np.cross(z, x), z))
+
+
 class MujocoWorld:
     """Vehicles and loads in one MjModel.
 
     vehicles: [(name, QuadrotorPlantParams, QuadrotorState, joint "free" | "ball")];
-    loads: [(name, mass kg, position, velocity, [(vehicle name, cable length m), ...])].
+    loads: [(name, mass kg, position, velocity, [(vehicle name, cable length m), ...])];
+    manipulators: [(name, vehicle name, end mass kg, length m, end position, end velocity,
+    joint torque limit N m, reaction "vehicle" | "none")] -- the end at length m from its
+    (free) vehicle (reaction: ``quadrotor_manipulator``); a world with one
+    gets ``gear_height`` of at least ``manipulator_gear_height`` (the bar hangs free on the
+    ground).
     """
 
     def __init__(self, vehicles, loads=(), ground_z: float = 0.0, timestep: float = 1e-3,
-                 integrator: str = "RK4", gear_height: float = 0.1):
+                 integrator: str = "RK4", gear_height: float = 0.1, manipulators=()):
         self.ground_z = finite_scalar("ground_z", ground_z)
         self.timestep = positive("timestep", timestep)
         if integrator not in ("RK4", "implicitfast", "implicit", "Euler"):
             raise ValueError(f"integrator must be RK4, implicitfast, implicit or Euler, got {integrator!r}")
-        self.plane_z = self.ground_z - positive("gear_height", gear_height)
+        gear_height = max([positive("gear_height", gear_height)]
+                          + [manipulator_gear_height(positive("length", mp[3])) for mp in manipulators])
+        self.gear_height = gear_height
+        self.plane_z = self.ground_z - gear_height
         self.vehicle_names = tuple(v[0] for v in vehicles)
         self.params = tuple(v[1] for v in vehicles)
         self.joints = tuple(v[3] for v in vehicles)
         self.load_names = tuple(ld[0] for ld in loads)
-        names = self.vehicle_names + self.load_names
+        self.manipulator_names = tuple(mp[0] for mp in manipulators)
+        names = self.vehicle_names + self.load_names + self.manipulator_names
         if len(set(names)) != len(names):
             raise ValueError(f"body names must be unique, got {list(names)}")
         gravity = {prm.gravity for prm in self.params}
@@ -137,8 +168,23 @@ class MujocoWorld:
         load_specs = [dict(name=n, mass=positive("load_mass", m), pos=finite_vector("load_position", p),
                            cables=[(veh, positive("cable_length", L)) for veh, L in cables])
                       for n, m, p, _, cables in loads]
+        manip_specs = []
+        by_name = {v[0]: v for v in vehicles}
+        for name, veh, m, L, p, _, _, reaction in manipulators:
+            if reaction not in REACTIONS:
+                raise ValueError(f"manipulator {name!r}: reaction must be one of {REACTIONS}, got {reaction!r}")
+            if veh not in by_name or by_name[veh][3] != "free":
+                raise ValueError(f"manipulator {name!r}: its vehicle {veh!r} must be a free vehicle of this world")
+            P0, R0 = finite_vector("state.p", by_name[veh][2].p), by_name[veh][2].R
+            d = P0 - finite_vector("load_position", p)
+            if abs(float(np.linalg.norm(d)) - L) > 1e-6 * L:
+                raise ValueError(f"manipulator {name!r}: load_position is {np.linalg.norm(d):.6g} m from "
+                                 f"{veh}, the manipulator is {L} m")
+            manip_specs.append(dict(name=name, vehicle=veh, mass=positive("load_mass", m), length=L,
+                                    quat_wxyz=_wxyz(R0.T @ _frame_with_z(d))))
         self.xml = world_xml(vehicles=specs, loads=load_specs, gravity=gravity.pop(), ground_z=self.ground_z,
-                             gear_height=gear_height, timestep=self.timestep, integrator=integrator)
+                             gear_height=gear_height, timestep=self.timestep, integrator=integrator,
+                             manipulators=manip_specs)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self._q, self._v, terms = [], [], []
@@ -175,11 +221,24 @@ class MujocoWorld:
                 if d > L * (1 + 1e-9):
                     raise ValueError(f"load_position is {d:.6g} m from {veh}, beyond its cable ({L} m)")
                 self._cables[(name, veh)] = self.model.tendon(cable_name(name, veh)).id
+        # manipulators: name -> (vehicle index, end body, end site, ball dof address, length)
+        self._manip, self.joint_torques, self.joint_torque_max, self._reacts = {}, {}, {}, {}
+        for name, veh, m, L, p, v, tmax, reaction in manipulators:
+            jid = self.model.joint(f"{name}_ball").id
+            self._manip[name] = (self.vehicle_names.index(veh), self.model.body(name).id,
+                                 self.model.site(f"{name}_end").id, int(self.model.jnt_dofadr[jid]), float(L))
+            self._reacts[name] = reaction == "vehicle"
+            self.masses[name] = m
+            self.joint_torques[name] = np.zeros(3)
+            self.joint_torque_max[name] = positive("joint_torque_max", tmax)
+        self._manip_of = {i: n for n, (i, *_rest) in self._manip.items()}
         self._ground = self.model.geom("ground").id
         self._vehicle_geoms = [{g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == self.model.body(n).id}
                                for n in self.vehicle_names]
         self.max_tension = {k: 0.0 for k in self._cables}
         mujoco.mj_forward(self.model, self.data)
+        for name, veh, m, L, p, v, *_ in manipulators:
+            self._set_end_velocity(name, finite_vector("load_velocity", v))
 
     @property
     def t(self) -> float:
@@ -208,6 +267,8 @@ class MujocoWorld:
 
     def _substeps(self, n: int) -> None:
         for _ in range(n):
+            if self._manip:
+                self._apply_joint_torques()
             mujoco.mj_step(self.model, self.data)
             if self._cables:   # constraint forces of the state at the substep's start
                 for k in self._cables:
@@ -233,31 +294,107 @@ class MujocoWorld:
         return False
 
     def load_state(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        if name in self._manip:
+            return self.end_state(name)
         qa, va = self._load_adr[name]
         return self.data.qpos[qa:qa + 3].copy(), self.data.qvel[va:va + 3].copy()
+
+    # -- manipulators ------------------------------------------------------------------
+    def end_state(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(position, velocity) of a manipulator's end mass, world."""
+        site = self._manip[name][2]
+        res = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, site, res, 0)
+        return self.data.site_xpos[site].copy(), res[3:].copy()
+
+    def manipulator_of(self, i: int) -> str | None:
+        """The name of vehicle i's manipulator, or None."""
+        return self._manip_of.get(i)
+
+    def set_joint_torque(self, i: int, torque) -> None:
+        """Vehicle i's joint torque on its manipulator (N m, world), held until changed; its
+        norm clipped to the joint's limit."""
+        name = self._manip_of[i]
+        self.joint_torques[name] = clip_norm(torque, self.joint_torque_max[name])
+
+    def set_load_mass(self, i: int, mass: float) -> None:
+        """A grasp (heavier: an object at rest joins the end mass) or a release, on vehicle i's
+        manipulator."""
+        name = self._manip_of[i]
+        bid = self._manip[name][1]
+        m_old, m = self.masses[name], positive("load_mass", mass)
+        _, v = self.end_state(name)
+        d, mdl = self.data, self.model
+        state = (d.qpos.copy(), d.qvel.copy(), d.time, d.ctrl.copy(), d.xfrc_applied.copy())
+        mdl.body_mass[bid] = m
+        mdl.body_inertia[bid] = 0.4 * m * LOAD_RADIUS**2
+        mujoco.mj_setConst(mdl, d)           # derived masses (it moves qpos to qpos0: restored)
+        d.qpos[:], d.qvel[:], d.time, d.ctrl[:], d.xfrc_applied[:] = state
+        self.masses[name] = m
+        mujoco.mj_forward(mdl, d)
+        if m > m_old:
+            self._impulse_at_site(self._manip[name][2], m * (grasp_velocity(v, m_old, m) - v))
+
+    def _apply_joint_torques(self) -> None:
+        d = self.data
+        for name, (i, bid, site, _, _) in self._manip.items():
+            veh = self.model.body(self.vehicle_names[i]).id
+            dn = d.xpos[veh] - d.site_xpos[site]
+            n = dn / math.sqrt(float(dn @ dn))
+            tp = np.array(perpendicular(self.joint_torques[name], n))
+            d.xfrc_applied[bid, 3:] = tp
+            d.xfrc_applied[veh, 3:] = -tp if self._reacts[name] else 0.0
+
+    def _set_end_velocity(self, name: str, v_end: np.ndarray) -> None:
+        """The ball joint's rate for this end velocity (its part across the bar; the radial
+        part of v_end - V is dropped)."""
+        i, bid, site, dof, L = self._manip[name]
+        s = self.vehicle_state(i)
+        p, v_now = self.end_state(name)
+        d = p - s.p
+        u = v_end - v_now                              # change wanted, across the bar
+        dw = np.cross(d, u) / float(d @ d)             # world, relative to the vehicle
+        Rc = self.data.xmat[bid].reshape(3, 3)
+        self.data.qvel[dof:dof + 3] += Rc.T @ dw
+        mujoco.mj_forward(self.model, self.data)
+
+    def _impulse_at_site(self, site: int, impulse: np.ndarray) -> None:
+        """A linear impulse at a site, through the mechanism: dqvel = M^-1 J^T impulse."""
+        jacp = np.zeros((3, self.model.nv))
+        mujoco.mj_jacSite(self.model, self.data, jacp, None, site)
+        dq = np.zeros((1, self.model.nv))
+        mujoco.mj_solveM(self.model, self.data, dq, (jacp.T @ impulse).reshape(1, -1))
+        self.data.qvel[:] += dq[0]
+        mujoco.mj_forward(self.model, self.data)
 
     def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         poses = {}
         for i, n in enumerate(self.vehicle_names):
             s = self.vehicle_state(i)
             poses[n] = (s.p, s.R)
-        for n in self.load_names:
+        for n in self.load_names + self.manipulator_names:
             poses[n] = (self.load_state(n)[0], np.eye(3))
         return poses
 
     def body_velocities(self) -> dict[str, np.ndarray]:
         vel = {n: self.vehicle_state(i).v for i, n in enumerate(self.vehicle_names)}
-        vel.update({n: self.load_state(n)[1] for n in self.load_names})
+        vel.update({n: self.load_state(n)[1] for n in self.load_names + self.manipulator_names})
         return vel
 
     def apply_impulse(self, body: str, impulse) -> None:
         """A linear impulse (N s) on a body; a vehicle on a stand passes it to the stand."""
         J = finite_vector("impulse", impulse)
+        if body in self._manip:
+            self._impulse_at_site(self._manip[body][2], J)
+            return
         if body in self.load_names:
             va = self._load_adr[body][1]
         elif body in self.vehicle_names:
             i = self.vehicle_names.index(body)
             if self.joints[i] == "ball":
+                return
+            if i in self._manip_of:      # through the bar to the end mass
+                self._impulse_at_site(self.model.site(f"{body}_com").id, J)
                 return
             va = self._v[i]
         else:
@@ -291,7 +428,7 @@ class MujocoWorld:
             s = self.vehicle_state(i)
             e += 0.5 * prm.mass * s.v @ s.v + 0.5 * s.omega @ prm.inertia @ s.omega + prm.mass * prm.gravity * s.p[2]
         g = self.params[0].gravity
-        for n in self.load_names:
+        for n in self.load_names + self.manipulator_names:
             p, v = self.load_state(n)
             e += 0.5 * self.masses[n] * v @ v + self.masses[n] * g * p[2]
         return float(e)
@@ -331,12 +468,16 @@ class MujocoQuadrotor:
         self.ground_z = ground_z
         loads = self._loads(s, finite_scalar("ground_z", ground_z) - positive("gear_height", gear_height), **load_kw)
         self.world = MujocoWorld([(vehicle_name, self.params, s, self._joint)], loads, ground_z=ground_z,
-                                 timestep=timestep, integrator=integrator, gear_height=gear_height)
+                                 timestep=timestep, integrator=integrator, gear_height=gear_height,
+                                 manipulators=self._manipulators(s))
         self.model, self.data, self.xml = self.world.model, self.world.data, self.world.xml
 
     def _loads(self, s, plane_z, **load_kw):
         if load_kw:
             raise TypeError(f"unexpected arguments {sorted(load_kw)} for the {type(self).__name__} backend")
+        return []
+
+    def _manipulators(self, s):
         return []
 
     @property
@@ -416,6 +557,72 @@ class MujocoSlungLoad(MujocoQuadrotor):
 
     def load_state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.world.load_state(LOAD)
+
+
+def manipulator_spec(name: str, vehicle: str, state: QuadrotorState, load_mass: float = 0.35,
+                     length: float = 0.35, direction=(0.0, 0.0, 1.0), load_position=None,
+                     load_velocity=(0.0, 0.0, 0.0), joint_torque_max: float = JOINT_TORQUE_MAX,
+                     reaction: str = "vehicle"):
+    """MujocoWorld's manipulator tuple (``QuadrotorManipulatorModel``'s keywords)."""
+    L = positive("length", length)
+    p = initial_end_position(state.p, L, direction) if load_position is None else finite_vector("load_position", load_position)
+    return (name, vehicle, positive("load_mass", load_mass), L, p, finite_vector("load_velocity", load_velocity),
+            positive("joint_torque_max", joint_torque_max), reaction)
+
+
+class MujocoManipulator(MujocoQuadrotor):
+    """The quadrotor with a manipulator on a ball joint at its centre of mass, as
+    ``QuadrotorManipulatorModel``; the landing gear at least ``manipulator_gear_height``."""
+
+    def __init__(self, params: QuadrotorPlantParams | None = None, state: QuadrotorState | None = None,
+                 load_mass: float = 0.35, length: float = 0.35, direction=(0.0, 0.0, 1.0), load_position=None,
+                 load_velocity=(0.0, 0.0, 0.0), joint_torque_max: float = JOINT_TORQUE_MAX,
+                 reaction: str = "vehicle", load_name: str = LOAD, **kw):
+        self.load_name = load_name
+        self._spec = dict(load_mass=load_mass, length=length, direction=direction, load_position=load_position,
+                          load_velocity=load_velocity, joint_torque_max=joint_torque_max, reaction=reaction)
+        self.m, self.L = positive("load_mass", load_mass), positive("length", length)
+        super().__init__(params, state, **kw)
+
+    def _manipulators(self, s):
+        return [manipulator_spec(self.load_name, self.vehicle_name, s, **self._spec)]
+
+    def set_joint_torque(self, torque) -> None:
+        self.world.set_joint_torque(0, torque)
+
+    @property
+    def joint_torque(self) -> np.ndarray:
+        return self.world.joint_torques[self.load_name].copy()
+
+    def set_load_mass(self, mass: float) -> None:
+        self.world.set_load_mass(0, mass)
+        self.m = self.world.masses[self.load_name]
+
+    def load_state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.world.end_state(self.load_name)
+
+    def direction(self) -> np.ndarray:
+        d = self.vehicle().p - self.load_state()[0]
+        return d / np.linalg.norm(d)
+
+    def center_of_mass(self) -> tuple[np.ndarray, np.ndarray]:
+        s, (p, v) = self.vehicle(), self.load_state()
+        M, m = self.params.mass, self.m
+        return (M * s.p + m * p) / (M + m), (M * s.v + m * v) / (M + m)
+
+    def angular_momentum(self) -> np.ndarray:
+        """About the pair's centre of mass, world: the vehicle's spin, the end body's own (its
+        small sphere) and the two masses' orbit."""
+        s, (p, v) = self.vehicle(), self.load_state()
+        c, w = self.center_of_mass()
+        M, m = self.params.mass, self.m
+        d = self.world.data
+        bid = self.world._manip[self.load_name][1]
+        res = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, bid, res, 0)
+        I_end = 0.4 * m * LOAD_RADIUS**2
+        return (s.R @ self.params.inertia @ s.omega + I_end * res[:3] + M * np.cross(s.p - c, s.v - w)
+                + m * np.cross(p - c, v - w))
 
 
 class MujocoTwoQuadLoad(MujocoWorld):

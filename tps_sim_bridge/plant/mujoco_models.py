@@ -25,6 +25,16 @@ taut within ~50 ms: the soft limit is not the model's perfectly inelastic re-ten
 damping ratio of 1 rebounds further; see test_plant_mujoco). Contacts between the load and
 the vehicle are excluded (the cable may swing through the frame; a point load in the
 thesis model does too).
+
+A manipulator (thesis 2.6) is a child body of its vehicle on a ball joint at the vehicle's
+centre of mass (the body's frame origin): its inertial is the end mass m at -L along the
+body's z axis (a small sphere's isotropic inertia, as the slung load's), a massless capsule
+shows the bar (no contacts) and a sphere geom at the end collides with the world (not with
+its own vehicle: MuJoCo filters parent-child contacts). Its body z axis is the thesis's n
+(end -> vehicle). A world with a manipulator gets feet ``gear_height`` > L + the sphere's
+radius (``manipulator_gear_height``): the vehicle stands on a gear taller than the bar, so
+the bar hangs free between the legs on the ground. The joint torque is applied by the
+caller (xfrc_applied: +tau on the bar, -tau on the vehicle).
 """
 from __future__ import annotations
 
@@ -33,6 +43,14 @@ import numpy as np
 FOOT_RADIUS = 0.02
 FOOT_SPAN = 0.15  # feet at (+-span, +-span) in the body xy plane (m)
 LOAD_RADIUS = 0.02
+BAR_RADIUS = 0.005
+GEAR_CLEARANCE = 0.05  # m between the hanging end mass's sphere and the floor on the ground
+
+
+def manipulator_gear_height(length: float) -> float:
+    """The landing gear (centre of mass to the floor, m) under which a bar of this length hangs
+    free: L + the end sphere's radius + GEAR_CLEARANCE."""
+    return float(length) + LOAD_RADIUS + GEAR_CLEARANCE
 
 
 def _inertia_attr(J: np.ndarray) -> str:
@@ -45,9 +63,10 @@ def _vec(x) -> str:
 
 
 def vehicle_body(name: str, mass: float, inertia: np.ndarray, pos, quat_wxyz, gear_height: float,
-                 joint: str = "free") -> str:
+                 joint: str = "free", children: str = "") -> str:
     """A vehicle body: a free body with four feet, or (joint "ball") a body on a ball joint at
-    its centre of mass (an attitude stand: no contact geoms, it cannot reach the ground)."""
+    its centre of mass (an attitude stand: no contact geoms, it cannot reach the ground);
+    ``children``: bodies inside it (a manipulator)."""
     if joint == "ball":
         geoms = f'      <joint name="{name}_ball" type="ball" pos="0 0 0"/>'
     else:
@@ -60,7 +79,22 @@ def vehicle_body(name: str, mass: float, inertia: np.ndarray, pos, quat_wxyz, ge
 {geoms}
       <inertial pos="0 0 0" mass="{mass!r}" {_inertia_attr(inertia)}/>
       <site name="{name}_com" pos="0 0 0" size="0.01"/>
-    </body>"""
+{children}    </body>"""
+
+
+def manipulator_body(name: str, mass: float, length: float, quat_wxyz) -> str:
+    """The manipulator of a vehicle: a child body on a ball joint at the vehicle's centre of
+    mass, its end mass at -length along its z axis (site ``<name>_end``)."""
+    i_end = 0.4 * mass * LOAD_RADIUS**2
+    L = float(length)
+    return f"""      <body name="{name}" pos="0 0 0" quat="{_vec(quat_wxyz)}">
+        <joint name="{name}_ball" type="ball" pos="0 0 0"/>
+        <inertial pos="0 0 {-L!r}" mass="{mass!r}" diaginertia="{i_end!r} {i_end!r} {i_end!r}"/>
+        <geom name="{name}_bar" type="capsule" fromto="0 0 0 0 0 {-L!r}" size="{BAR_RADIUS}" mass="0" contype="0" conaffinity="0"/>
+        <geom name="{name}_geom" type="sphere" pos="0 0 {-L!r}" size="{LOAD_RADIUS}" mass="0" condim="3" friction="1 0.005 0.0001"/>
+        <site name="{name}_end" pos="0 0 {-L!r}" size="0.005"/>
+      </body>
+"""
 
 
 def load_body(name: str, mass: float, pos) -> str:
@@ -86,13 +120,18 @@ def actuators(name: str) -> str:
 
 def world_xml(*, vehicles: list[dict], loads: list[dict] = (), gravity: float, ground_z: float,
               gear_height: float, timestep: float, integrator: str, cable_timeconst: float = 0.002,
-              model: str = "tps_lab_world") -> str:
+              model: str = "tps_lab_world", manipulators: list[dict] = ()) -> str:
     """The MJCF of a world: ``vehicles`` {name, mass, inertia, pos, quat_wxyz, joint ("free" or
-    "ball")}, ``loads`` {name, mass, pos, cables: [(vehicle name, length)]}. Actuators in the
-    order of ``vehicles``, four each (thrust, torque_x, torque_y, torque_z)."""
+    "ball")}, ``loads`` {name, mass, pos, cables: [(vehicle name, length)]}, ``manipulators``
+    {name, vehicle, mass, length, quat_wxyz (relative to the vehicle's body frame)}. Actuators
+    in the order of ``vehicles``, four each (thrust, torque_x, torque_y, torque_z)."""
     plane_z = ground_z - gear_height
+    children = {}
+    for mp in manipulators:
+        children[mp["vehicle"]] = children.get(mp["vehicle"], "") + manipulator_body(
+            mp["name"], float(mp["mass"]), mp["length"], mp["quat_wxyz"])
     bodies = [vehicle_body(v["name"], v["mass"], v["inertia"], v["pos"], v["quat_wxyz"], gear_height,
-                           v.get("joint", "free")) for v in vehicles]
+                           v.get("joint", "free"), children.get(v["name"], "")) for v in vehicles]
     tendons, excludes = [], []
     for ld in loads:
         bodies.append(load_body(ld["name"], float(ld["mass"]), ld["pos"]))

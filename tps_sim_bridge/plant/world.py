@@ -2,12 +2,15 @@
 
 ``build_world(engine, entries)`` makes one from a list of :class:`Entry` (a kind and the
 vehicles it holds). Kinds (``KINDS``): ``quadrotor``, ``slung_load`` (the vehicle with its own
-load), ``attitude_stand`` (on a ball joint at its centre of mass), and ``two_quad_load`` (two
-vehicles on one load). Engines:
+load), ``attitude_stand`` (on a ball joint at its centre of mass), ``two_quad_load`` (two
+vehicles on one load) and ``manipulator`` (a rigid bar on a ball joint at the vehicle's
+centre of mass with an end mass, thesis 2.6: the plant's joint-torque input and a grasp /
+release of the end mass, ``VehicleSlot.set_joint_torque`` / ``set_load_mass``). Engines:
 
 * ``model``: one member backend per entry (``QuadrotorModel``, ``QuadrotorLoadModel``,
-  ``AttitudeStandModel``, ``TwoQuadLoadModel``); members do not interact (the thesis models
-  have no vehicle-vehicle contact), so stepping them in turn is stepping the world;
+  ``AttitudeStandModel``, ``TwoQuadLoadModel``, ``QuadrotorManipulatorModel``); members do
+  not interact (the thesis models have no vehicle-vehicle contact), so stepping them in turn
+  is stepping the world;
 * ``mujoco``: all entries in one ``MujocoWorld`` (one MjModel: vehicles can touch).
 
 Each vehicle has a :class:`VehicleSlot`, a view with the single-vehicle PhysicsBackend
@@ -27,17 +30,18 @@ import numpy as np
 from tps_sim_bridge.plant.backends import RigidBodyState
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
 
-KINDS = ("quadrotor", "slung_load", "attitude_stand", "two_quad_load")
-VEHICLES_PER_KIND = {"quadrotor": 1, "slung_load": 1, "attitude_stand": 1, "two_quad_load": 2}
+KINDS = ("quadrotor", "slung_load", "attitude_stand", "two_quad_load", "manipulator")
+VEHICLES_PER_KIND = {"quadrotor": 1, "slung_load": 1, "attitude_stand": 1, "two_quad_load": 2, "manipulator": 1}
 
 
 @dataclass
 class Entry:
     """One kind in the world. names/states: one per vehicle of the kind (two for
     two_quad_load); load: the kind's load keywords (slung_load: load_mass, cable_length,
-    load_position, ...; two_quad_load: load_mass, cable_lengths, load_position, ...),
-    load_name: the load's body name (default "load" for a lone entry, else "<first
-    vehicle>_load")."""
+    load_position, ...; two_quad_load: load_mass, cable_lengths, load_position, ...;
+    manipulator: load_mass, length, direction or load_position, joint_torque_max), load_name:
+    the load's (the manipulator's end mass's) body name (default "load" for a lone entry,
+    else "<first vehicle>_load")."""
 
     kind: str
     names: tuple
@@ -93,6 +97,15 @@ class _Single:
     def apply_impulse(self, body, impulse):
         self.backend.apply_impulse(body, impulse)
 
+    def manipulator_of(self, i):
+        return self.backend.load_name if hasattr(self.backend, "set_joint_torque") else None
+
+    def set_joint_torque(self, i, torque):
+        self.backend.set_joint_torque(torque)
+
+    def set_load_mass(self, i, mass):
+        self.backend.set_load_mass(mass)
+
 
 class VehicleSlot:
     """One vehicle of a world, with the single-vehicle PhysicsBackend interface."""
@@ -128,6 +141,21 @@ class VehicleSlot:
 
     def apply_impulse(self, body: str, impulse) -> None:
         self.world.apply_impulse(body, impulse)
+
+    # -- a manipulator's inputs (kind "manipulator") --------------------------------------
+    @property
+    def manipulator(self) -> str | None:
+        """The body name of this vehicle's manipulator end mass, or None (no joint input)."""
+        of = getattr(self.member, "manipulator_of", None)
+        return of(self.local) if of is not None else None
+
+    def set_joint_torque(self, torque) -> None:
+        """The joint torque on the manipulator (N m, world), held until changed."""
+        self.member.set_joint_torque(self.local, torque)
+
+    def set_load_mass(self, mass: float) -> None:
+        """The manipulator's end mass (kg): a grasp (heavier) or a release (lighter)."""
+        self.member.set_load_mass(self.local, mass)
 
 
 class World:
@@ -228,6 +256,7 @@ def _model_member(e: Entry, lone: bool, ground_z: float):
     from tps_sim_bridge.plant.attitude_stand import AttitudeStandModel
     from tps_sim_bridge.plant.backends import QuadrotorModel
     from tps_sim_bridge.plant.quadrotor_load import QuadrotorLoadModel
+    from tps_sim_bridge.plant.quadrotor_manipulator import QuadrotorManipulatorModel
     from tps_sim_bridge.plant.two_quad_load import TwoQuadLoadModel
     if e.kind == "quadrotor":
         return QuadrotorModel(e.params, e.states[0], vehicle_name=e.names[0], ground_z=ground_z)
@@ -236,15 +265,22 @@ def _model_member(e: Entry, lone: bool, ground_z: float):
     if e.kind == "slung_load":
         return QuadrotorLoadModel(e.params, e.states[0], vehicle_name=e.names[0], ground_z=ground_z,
                                   load_name=_load_name(e, lone), **e.load)
+    if e.kind == "manipulator":
+        return QuadrotorManipulatorModel(e.params, e.states[0], vehicle_name=e.names[0], ground_z=ground_z,
+                                         load_name=_load_name(e, lone), **e.load)
     return TwoQuadLoadModel((e.params, e.params), e.states, vehicle_names=e.names,
                             load_name=_load_name(e, lone), ground_z=ground_z, **e.load)
 
 
 def _mujoco_world(entries, lone: bool, ground_z: float, **kw):
-    from tps_sim_bridge.plant.mujoco_backend import LOAD_RADIUS, MujocoWorld, slung_load_spec
+    from tps_sim_bridge.plant.mujoco_backend import LOAD_RADIUS, MujocoWorld, manipulator_spec, slung_load_spec
+    from tps_sim_bridge.plant.mujoco_models import manipulator_gear_height
     from tps_sim_bridge.plant.two_quad_load import default_two_load_position
-    vehicles, loads = [], []
-    plane_z = ground_z - kw.get("gear_height", 0.1)
+    vehicles, loads, manipulators = [], [], []
+    # one floor for the world: under a manipulator the gear is taller than its bar (all feet reach it)
+    kw["gear_height"] = max([kw.get("gear_height", 0.1)] + [manipulator_gear_height(e.load.get("length", 0.35))
+                                                             for e in entries if e.kind == "manipulator"])
+    plane_z = ground_z - kw["gear_height"]
     for e in entries:
         joint = "ball" if e.kind == "attitude_stand" else "free"
         vehicles += [(n, e.params, s, joint) for n, s in zip(e.names, e.states)]
@@ -260,4 +296,6 @@ def _mujoco_world(entries, lone: bool, ground_z: float, **kw):
                 p[2] = plane_z + LOAD_RADIUS
             loads.append((_load_name(e, lone), ld["load_mass"], p, ld["load_velocity"],
                           list(zip(e.names, ld["cable_lengths"]))))
-    return MujocoWorld(vehicles, loads, ground_z=ground_z, **kw)
+        elif e.kind == "manipulator":
+            manipulators.append(manipulator_spec(_load_name(e, lone), e.names[0], e.states[0], **e.load))
+    return MujocoWorld(vehicles, loads, ground_z=ground_z, manipulators=manipulators, **kw)

@@ -95,6 +95,14 @@ class LockStep:
             self.counts["late"] += 1
         return due
 
+    def due(self, time_boot_ms: int):
+        """The sim time an answer to the frame tagged ``time_boot_ms`` is applied at (capture +
+        delay_s), or None when the tag is no recent frame's; resolves nothing (a frame that
+        needs two answers -- a manipulator's setpoint and joint torque -- is resolved by the
+        later one through :meth:`setpoint`)."""
+        stamp = next((s for ms, s in reversed(self.recent) if ms == time_boot_ms), None)
+        return None if stamp is None else stamp + self.cfg.delay_s
+
     def navigation(self, time_us: int) -> None:
         """External navigation with the capture stamp ``time_us`` arrived. While engaged it
         answers nothing (it comes before that frame's setpoint, which is the one waited for);

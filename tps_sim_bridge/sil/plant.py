@@ -15,6 +15,12 @@ answered: setpoints are then held until their frame's capture time + the stated 
 ``chain_latency_s`` holds, per setpoint whose time_boot_ms names a vehicle sample, the wall
 time from handing that sample out (the node publishes it at once) to the setpoint's
 arrival: the mocap -> MAVLink latency of the whole node chain, measured where it ends.
+A manipulator vehicle (kind ``manipulator``) has two more plant inputs, which ArduPilot does
+not have: the joint torque (:meth:`SilVehicle.joint_torque`, world N m, stamped with the
+frame it answers; zero once older than ``joint_timeout_s``) and its end mass
+(:meth:`SilVehicle.load_mass`, a grasp or a release, applied at once). Under lock-step a
+frame of such a vehicle then waits for both answers while the joint torques flow: its
+setpoint and its joint torque, each applied at capture + delay.
 World ENU, body FLU, SI.
 """
 from __future__ import annotations
@@ -37,6 +43,14 @@ from tps_sim_bridge.sil.simulated_mocap import SimulatedMocap
 
 # setpoints whose time_boot_ms the bridge fills with the capture stamp they were computed from
 TAGGED_SETPOINTS = ("SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED")
+_ZERO3 = np.zeros(3)
+
+
+def _prune(tags: dict, t: float, keep_s: float = 1.0) -> None:
+    """Drop the ms-tag entries older than keep_s (frames no answer will name any more)."""
+    if len(tags) > 400:
+        for k in [k for k, t0 in tags.items() if t0 < t - keep_s]:
+            del tags[k]
 
 
 @dataclass(frozen=True)
@@ -68,8 +82,11 @@ class SilVehicle:
     def __init__(self, backend, copter: Copter, inner: AttitudeRateController, thrust_map: ThrustMap,
                  telemetry: Telemetry | None = None, link=None, weight_n: float = 14.15,
                  battery: BatteryModel | None = None, lockstep: LockStep | None = None,
-                 wall_clock=time.monotonic, bodies=None):
+                 wall_clock=time.monotonic, bodies=None, slot=None):
         self.backend, self.copter, self.inner, self.thrust_map = backend, copter, inner, thrust_map
+        # the world slot itself (the backend may be its realism chain): the manipulator's inputs
+        self.slot = slot if slot is not None else getattr(backend, "backend", backend)
+        self.manipulator = getattr(self.slot, "manipulator", None)   # its end-mass body, or None
         self.telemetry, self.link = telemetry or Telemetry(), link
         self.name = backend.vehicle_name
         self.bodies = tuple(bodies) if bodies is not None else (self.name,)
@@ -88,6 +105,58 @@ class SilVehicle:
         self._seq = 0
         self.torque_timeout_s = 0.2
         self._external = None            # (stamp s, torque) from the plant's torque input
+        self.joint_timeout_s = 0.1
+        self._joint = None               # (stamp s, torque world) from the joint-torque input
+        self._joint_seen = -math.inf     # sim time the last joint torque arrived
+        self._joint_tags: dict = {}      # ms tag -> sim t: frames whose joint torque came first
+        self._waiting: dict = {}         # ms tag -> sim t: setpoints whose frame waits for its joint torque
+        self.joint_counts = {"torques": 0, "waited": 0, "mass_changes": 0}
+
+    # -- the manipulator's plant inputs -------------------------------------------------------
+    def joint_torque(self, stamp_s: float, torque, t: float) -> None:
+        """The joint torque on the manipulator (N m, world) computed from the mocap frame of
+        ``stamp_s``: applied while younger than joint_timeout_s, then zero (the joint goes
+        limp). Under lock-step it is held until capture + delay; while the joint torques flow,
+        a frame is answered when its setpoint and its joint torque have both come."""
+        if self.manipulator is None:
+            raise ValueError(f"{self.name} has no manipulator (kind 'manipulator'): no joint torque input")
+        tau = np.asarray(torque, dtype=float)
+        if tau.shape != (3,) or not np.all(np.isfinite(tau)) or not math.isfinite(stamp_s):
+            raise ValueError(f"joint torque {torque!r} at {stamp_s!r}: three finite numbers and a finite stamp")
+        self.joint_counts["torques"] += 1
+        self._joint_seen = t
+        ms = ms_tag(stamp_s)
+
+        def apply(_t, e=(float(stamp_s), tau)):
+            self._joint = e
+        ls = self.lockstep
+        if ls is None:
+            apply(t)
+            return
+        due = ls.due(ms)
+        if due is not None and due > t + 1e-9:
+            heapq.heappush(self._held, (due, self._seq, apply))
+            self._seq += 1
+        else:
+            apply(t)
+        if self._waiting.pop(ms, None) is not None:
+            ls.setpoint(ms, t)           # its setpoint came first: the frame is answered now
+        else:
+            self._joint_tags[ms] = t
+            _prune(self._joint_tags, t)
+
+    def load_mass(self, mass: float) -> None:
+        """The manipulator's end mass (kg), now: a grasp (heavier) or a release (lighter)."""
+        if self.manipulator is None:
+            raise ValueError(f"{self.name} has no manipulator (kind 'manipulator'): no end mass to change")
+        m = float(mass)
+        if not (math.isfinite(m) and m > 0.0):
+            raise ValueError(f"end mass {mass!r}: a positive number of kg")
+        self.slot.set_load_mass(m)
+        self.joint_counts["mass_changes"] += 1
+
+    def _joint_streaming(self, t: float) -> bool:
+        return self.manipulator is not None and t - self._joint_seen <= self.joint_timeout_s
 
     def external_torque(self, stamp_s: float, torque, t: float) -> None:
         """A body torque (N m, FLU) for this vehicle on the plant's torque input, computed from
@@ -100,13 +169,27 @@ class SilVehicle:
             raise ValueError(f"external torque {torque!r} at {stamp_s!r}: three finite numbers and a finite stamp")
         self._answered(ms_tag(stamp_s), t, lambda _t, e=(float(stamp_s), tau): setattr(self, "_external", e))
 
-    def _answered(self, ms: int, t: float, apply) -> None:
+    def _answered(self, ms: int, t: float, apply, with_joint: bool = False) -> None:
         """The chain's answer to the frame tagged ``ms`` (a setpoint's time_boot_ms, a torque's
         stamp): its latency is measured, and under lock-step ``apply(t)`` waits in the one queue
-        until capture + delay; otherwise it runs now."""
+        until capture + delay; otherwise it runs now. ``with_joint`` (a setpoint): while the
+        manipulator's joint torques flow, the frame is answered once its joint torque came too."""
         out = self._out_wall.pop(ms, None)
         if out is not None:
             self.chain_latency_s.append(self.wall_clock() - out)
+        if (with_joint and self.lockstep is not None and self._joint_tags.pop(ms, None) is None
+                and self._joint_streaming(t)):
+            due = self.lockstep.due(ms)
+            if due is not None:          # the frame waits for its joint torque (joint_torque resolves it)
+                self._waiting[ms] = t
+                _prune(self._waiting, t)
+                self.joint_counts["waited"] += 1
+                if due > t + 1e-9:
+                    heapq.heappush(self._held, (due, self._seq, apply))
+                    self._seq += 1
+                else:
+                    apply(t)
+                return
         if self.lockstep is not None:
             due = self.lockstep.setpoint(ms, t)
             if due is not None and due > t + 1e-9:
@@ -145,7 +228,7 @@ class SilVehicle:
                                                        bool(msg.start_stop))
                 continue
             if kind in TAGGED_SETPOINTS:
-                self._answered(msg.time_boot_ms, t, lambda t_, m=msg: cop.handle(m, t_))
+                self._answered(msg.time_boot_ms, t, lambda t_, m=msg: cop.handle(m, t_), with_joint=True)
                 continue
             if ls is not None:
                 if kind == "VISION_POSITION_ESTIMATE":
@@ -178,6 +261,9 @@ class SilVehicle:
                                             integrate=not est.on_ground)
         if self._external is not None and t - self._external[0] <= self.torque_timeout_s:
             self.torque = self._external[1]
+        if self.manipulator is not None:   # the joint torque while fresh, else a limp joint
+            fresh = self._joint is not None and t - self._joint[0] <= self.joint_timeout_s
+            self.slot.set_joint_torque(self._joint[1] if fresh else _ZERO3)
         self._send_outbox(t)
         for name in self.telemetry.due(t):
             self._send(*Telemetry.build(name, t, cop, self.battery_state()))
@@ -323,4 +409,4 @@ def vehicle_of(world, index: int, copter: Copter, inner: AttitudeRateController,
         from tps_sim_bridge.plant.realism import VehicleRealism
         backend = VehicleRealism(slot, realism)
     return SilVehicle(backend, copter, inner, thrust_map, telemetry, link, weight_n, battery, lockstep,
-                      wall_clock, bodies=world.bodies_of(index))
+                      wall_clock, bodies=world.bodies_of(index), slot=slot)

@@ -13,6 +13,7 @@ from tps_sim_bridge.autopilot.copter import PARAM_SPECS
 from tps_sim_bridge.autopilot.inner_loops import ATTITUDE_MODELS
 from tps_sim_bridge.autopilot.telemetry import DEFAULT_RATES_HZ
 from tps_sim_bridge.plant.realism import parse_push
+from tps_sim_bridge.plant.quadrotor_manipulator import REACTIONS
 from tps_sim_bridge.plant.world import KINDS, VEHICLES_PER_KIND
 from tps_sim_bridge.sil.simulated_mocap import parse_occlusion
 
@@ -80,8 +81,10 @@ SPECS = (
     ParamSpec('backend', STRING, "physics engine: 'model' (thesis models) or another registered "
               'backend', 'model'),
     ParamSpec('system', STRING, "vehicle kind of every vehicle: 'quadrotor', 'slung_load', "
-              "'attitude_stand' (on a ball joint at its centre of mass) or 'two_quad_load' (vehicles "
-              "in pairs on one load; load.* for both cables)", 'quadrotor', choices=KINDS),
+              "'attitude_stand' (on a ball joint at its centre of mass), 'two_quad_load' (vehicles "
+              "in pairs on one load; load.* for both cables) or 'manipulator' (a rigid bar on a ball "
+              "joint at the centre of mass with an end mass, thesis 2.6; manipulator.*)", 'quadrotor',
+              choices=KINDS),
     ParamSpec('vehicle_name', STRING, 'name of the vehicle body (mocap/ground-truth topics)',
               'uav1'),
     ParamSpec('world_frame_id', STRING, 'frame of poses and odometry (world ENU)', 'world'),
@@ -138,6 +141,31 @@ SPECS = (
               "stands and torque laws, not ArduPilot (which has no torque input); '' = none", ''),
     ParamSpec('torque_timeout_s', DOUBLE, 'a torque on the torque input counts this long after its '
               'stamp (sim s)', 0.2, 1e-3, 10.0),
+    ParamSpec('manipulator.length', DOUBLE, "system 'manipulator': bar length L, joint at the "
+              'centre of mass to the end mass (m); the landing gear is taller (the bar hangs free '
+              'on the ground)', 0.35, 0.01, 10.0),
+    ParamSpec('manipulator.load_mass', DOUBLE, "system 'manipulator': the end mass m (kg, load and "
+              'bar lumped), at start', 0.35, 0.0001, 100.0),
+    ParamSpec('manipulator.initial_direction', DOUBLE_ARRAY, "system 'manipulator': the bar's "
+              'direction n at start, end mass -> vehicle (world ENU, normalised); [0, 0, 1] hangs '
+              'straight down', [0.0, 0.0, 1.0], length=3),
+    ParamSpec('manipulator.joint_torque_max', DOUBLE, "system 'manipulator': the joint motor's "
+              'limit on |joint torque| (N m)', 5.0, 0.0, 1000.0, lo_open=True),
+    ParamSpec('manipulator.reaction', STRING, "system 'manipulator': who takes the reaction of the "
+              "manipulator torque: 'vehicle' (a motor in the joint: -tau on the vehicle's rotation, "
+              "which ArduPilot's rate loop must reject) or 'none' (an actuator riding the bar and a "
+              "passive ball joint: the thesis's assumption that the vehicle's rotation is undisturbed)",
+              'vehicle', choices=REACTIONS),
+    ParamSpec('joint_torque_topic_format', STRING, "system 'manipulator': the plant's joint-torque "
+              "input, geometry_msgs/WrenchStamped per vehicle ({vehicle} = its name; torque = the "
+              'torque of the joint on the bar, N m world ENU, its part along the bar dropped; stamp = '
+              'the mocap frame it answers; ArduPilot has no such output); zero once older than '
+              "joint_torque_timeout_s; '' = none", '/{vehicle}/joint_torque'),
+    ParamSpec('joint_torque_timeout_s', DOUBLE, 'a joint torque counts this long after its stamp '
+              '(sim s); then the joint is limp (zero torque)', 0.1, 1e-3, 10.0),
+    ParamSpec('load_mass_topic_format', STRING, "system 'manipulator': the end mass at run time, "
+              'std_msgs/Float64 per vehicle (kg; a grasp when heavier -- the object at rest joins '
+              "the end -- a release when lighter), applied at once; '' = none", '/{vehicle}/load_mass'),
     ParamSpec('mavlink.udp_outs', STRING_ARRAY, "per vehicle of vehicle_names, its 'host:port' "
               "ground-station UDP link (the SITL runner gives each vehicle's bridge one); [] = none", []),
     ParamSpec('vehicle.initial_positions', DOUBLE_ARRAY, 'initial positions, x y z per vehicle '
@@ -166,8 +194,11 @@ def check(p: dict) -> dict:
     for name in ('mocap.topic_format', 'ground_truth_topic_format'):
         if '{body}' not in p[name]:
             raise ConfigError(name, "must contain '{body}'")
-    if p['torque_topic_format'] and '{vehicle}' not in p['torque_topic_format']:
-        raise ConfigError('torque_topic_format', "must contain '{vehicle}' (or be '')")
+    for name in ('torque_topic_format', 'joint_torque_topic_format', 'load_mass_topic_format'):
+        if p[name] and '{vehicle}' not in p[name]:
+            raise ConfigError(name, "must contain '{vehicle}' (or be '')")
+    if not sum(x * x for x in p['manipulator.initial_direction']) > 1e-12:
+        raise ConfigError('manipulator.initial_direction', f"{p['manipulator.initial_direction']} must be non-zero")
     if not p['vehicle_name'] or '/' in p['vehicle_name']:
         raise ConfigError('vehicle_name', f"{p['vehicle_name']!r} must be a non-empty name")
     names = list(p['vehicle_names']) or [p['vehicle_name']]

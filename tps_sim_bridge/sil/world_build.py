@@ -7,7 +7,8 @@ Several vehicles (``vehicle_names``) share the airframe, autopilot, realism and 
 parameters -- a fleet of one type, as a lab flies; each has its own position, MAVLink port
 (``mavlink.tcp_port`` + 10 i, ArduPilot SITL's ``-I i`` spacing) and system id
 (``mavlink.sysid`` + i). Pushes go to the vehicle owning the pushed body; wind drag to each
-vehicle's own body.
+vehicle's own body. A manipulator's end mass is that vehicle's load (body ``load`` alone,
+else ``<vehicle>_load``), hanging along ``manipulator.initial_direction``.
 """
 from __future__ import annotations
 
@@ -46,6 +47,10 @@ def entries(p: dict) -> list[Entry]:
                         load_position=states[0].p + np.array(p['load.initial_offset'], float))
         elif kind == 'two_quad_load':
             load = dict(load_mass=p['load.mass'], cable_lengths=(p['load.cable_length'],) * 2)
+        elif kind == 'manipulator':
+            load = dict(load_mass=p['manipulator.load_mass'], length=p['manipulator.length'],
+                        direction=tuple(p['manipulator.initial_direction']),
+                        joint_torque_max=p['manipulator.joint_torque_max'], reaction=p['manipulator.reaction'])
         out.append(Entry(kind, tuple(names[i:i + k]), prm, states, load))
     return out
 
@@ -81,6 +86,7 @@ def build_plant(p: dict, make_link=None) -> SilPlant:
         bodies, t0=world.t)
     for v in vehicles:
         v.torque_timeout_s = p['torque_timeout_s']
+        v.joint_timeout_s = p['joint_torque_timeout_s']
     return SilPlant(world, vehicles, mocap, p['physics_rate_hz'], p['autopilot_rate_hz'])
 
 
