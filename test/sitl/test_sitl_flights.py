@@ -163,6 +163,64 @@ def test_two_quadrotors_in_one_world(tmp_path, ros_env, console_script, engine):
     assert all(v['completed'] for v in m['vehicles'].values())
 
 
+def _inprocess_two_quad_load(fly_s, settle_s):
+    """The two-quadrotor flight in process on the thesis's force-input model (2.7.7), with what
+    the SITL loop adds: each vehicle's attitude loop as the scenario plant's first-order model
+    (2.5.26) (inner.k_theta_bar) and the lock-step's capture-to-setpoint delay, at the mocap
+    rate; the controller's parameters from the scenario, from rest at the circle's centre with
+    the cables at theta_star (where the SITL hold leaves them). (RMS, max) of the load error
+    over [settle_s, fly_s] (m)."""
+    from tps_control import trajectories
+    from tps_control.two_quad_load import TwoQuadLoadController, TwoQuadLoadParams
+    from tps_sim_bridge.plant.two_quad_point import TwoQuadPointModel
+    from tps_sim_bridge.sil.closed_loop import fly_two_quad_load
+    scn = yaml.safe_load((SCENARIOS / 'two_quadrotors_load.yaml').read_text())
+    plant_p, over = scn['nodes']['plant']['parameters'], scn['nodes']['controller']['parameters']
+    ctl = yaml.safe_load((REPO / 'config' / 'controller_two_quad_load.yaml').read_text())['/**']['ros__parameters']
+    assert plant_p['inner.attitude_model'] == 'first_order' and plant_p['load.mass'] == ctl['load_mass']
+    prm = TwoQuadLoadParams(M1=ctl['mass'], M2=ctl['vehicle2_mass'], m=ctl['load_mass'], L1=ctl['cable_length'],
+                            L2=ctl['cable2_length'], w1=ctl['load_share'], w2=1.0 - ctl['load_share'])
+    tr = ctl['trajectory']
+    center = np.array(over['trajectory.center'], float)
+    circle = trajectories.Circle(center=center, radius=tr['radius'], period=tr['period'],
+                                 ramp_time=over['trajectory.ramp_time'])
+    th = math.radians(ctl['cable_angle_deg'] / 2)
+    n1, n2 = np.array((-math.sin(th), 0.0, math.cos(th))), np.array((math.sin(th), 0.0, math.cos(th)))
+    y0 = np.concatenate((center, np.zeros(3), center + prm.L1 * n1, np.zeros(3), center + prm.L2 * n2, np.zeros(3)))
+    model = TwoQuadPointModel(prm, y0, k_theta_bar=plant_p['inner.k_theta_bar'])
+    log = fly_two_quad_load(TwoQuadLoadController(prm, circle, cable_angle=math.radians(ctl['cable_angle_deg'])),
+                            model, fly_s, control_rate=200.0, physics_step=2.5e-3, log_every=2,
+                            command_delay_s=LOCK_STEP_DELAY_S)
+    return log.rms_position_error(settle_s, fly_s), log.max_position_error(settle_s, fly_s)
+
+
+# what the SITL loop adds beyond that reference: the rigid-body vehicles under the emulated
+# ArduCopter (thrust mapping, its tick), the mocap chain: 15 mm either side, as for Fig 2.10
+TWO_QUAD_SITL_MARGIN_M = 0.015
+
+
+def test_two_quadrotors_carry_one_load_with_one_controller(tmp_path, ros_env, console_script):
+    """two_quadrotors_load.yaml: two emulated ArduCopters and bridges, ONE tps_controller
+    (system two_quad_load) flying both through their force setpoints; they lift the load off
+    the ground and fly it on the ramped circle of Fig 2.26 with the cables 30 deg apart. The
+    load's RMS error is the in-process reference's (same attitude-loop model, same delay)
+    within the margin; the cables keep their angle; the vehicles never come closer than the
+    law's own 0.62 m minus the take-off's pull-in."""
+    fly_s, settle_s = 30.0, 20.0
+    scn = _short(tmp_path, 'two_quadrotors_load', fly_s, settle_s)
+    r, result, s, _ = _fly(tmp_path, ros_env, console_script, scn, timeout=600, vehicles=2)
+    assert r.returncode == 0, _explain(r, result)
+    tr = s['vehicles']['/uav1']['tracking_error']
+    rms_ip, max_ip = _inprocess_two_quad_load(fly_s, settle_s)
+    print(f'SITL two quadrotors, one load: load RMS {1e3 * tr["rms_m"]:.1f} mm, max {1e3 * tr["max_m"]:.1f} mm '
+          f'(in process, same attitude loop and delay: {1e3 * rms_ip:.1f} / {1e3 * max_ip:.1f} mm); least '
+          f'separation {s["group"]["min_separation_m"]:.2f} m')
+    assert tr['tracked_body'] == '/load' and tr['samples'] > 1000
+    assert abs(tr['rms_m'] - rms_ip) < TWO_QUAD_SITL_MARGIN_M
+    assert s['group']['min_separation_m'] > 0.5
+    assert result['mission']['completed'] and result['mission']['disarmed']
+
+
 def _spread_deg(fl, agents, t):
     """Largest angle between the synchronized directions of ``agents`` at sim time t (their
     newest sync messages at or before t)."""
@@ -322,6 +380,93 @@ def test_slung_load_circle_fig_2_10(tmp_path, ros_env, console_script):
     assert abs(tr['rms_m'] - rms_ip) < FIG_2_10_SITL_MARGIN_M
     # b_hat also absorbs the bridge's thrust-model mismatch with the plant: 0.05 N
     assert abs(es['final_b_hat'][0] - B_TRUE) < 0.05
+    assert result['mission']['completed'] and result['mission']['disarmed']
+
+
+def _inprocess_fig_2_19(fly_s, settle_s, engine='model', delay_s=LOCK_STEP_DELAY_S, seed=0):
+    """Fig 2.19 in process with what the SITL loop adds to the thesis's (where the quadrotor's
+    rotation is an input): the scenario's plant -- the rigid-body quadrotor and its manipulator on
+    ``engine`` (world_build's entry), the thrust disturbance -- the emulated autopilot's rate loop
+    with the plant's gains (400 Hz, physics 1200 Hz), the mocap chain (0.5 mm noise and
+    mocap_ingest's velocity filter, both bodies) and ``delay_s`` from capture to the plant; the
+    controller is the node's adapter built from the scenario's controller parameters, TRACKING
+    from t = 0 at rest at the circle's centre (sil.manipulator_loop). Returns (RMS, max |P - P*|
+    m, RMS, max |n - n*|, final b_hat N, RMS of b_hat - b N) over [settle_s, fly_s] of trajectory
+    time."""
+    from tps_control.app.config import load_config
+    from tps_control.app.supervisor import TRACKING_MODE
+    from tps_control.app.systems import adapter_class
+    from tps_shell.params import collect
+    from tps_sim_bridge.plant.backends import make_backend
+    from tps_sim_bridge.plant.quadrotor import QuadrotorState
+    from tps_sim_bridge.sil import plant_params, world_build
+    from tps_sim_bridge.sil.closed_loop import MocapMeasurement
+    from tps_sim_bridge.sil.manipulator_loop import fly_manipulator_rate_loop
+    from tps_sim_bridge.sitl import scenario as sc
+    scn = sc.load(SCENARIOS / 'manipulator_circle.yaml')
+    by = {s.executable: s for s in sc.build_nodes(scn, REPO, {n: 40000 + i for i, n in enumerate(sc.link_names(scn))})}
+    p = plant_params.check(collect(plant_params.specs(), by['sil_plant'].parameters))
+    ctl = by['tps_controller']
+    adapter_cls = adapter_class(ctl.parameters['system'])
+    adapter = adapter_cls(load_config(ctl.parameters, adapter_cls.params, ctl.namespace))
+    adapter.set_mode(TRACKING_MODE)
+    entry = world_build.entries(p)[0]
+    center = np.array(ctl.parameters['trajectory.center'], float)
+    plant = make_backend(engine, 'manipulator', params=entry.params, state=QuadrotorState(p=center), **entry.load)
+    log = fly_manipulator_rate_loop(adapter.core, plant, fly_s, inner=world_build._inner(p),
+                                    disturbance=p['realism.thrust_disturbance'], physics_rate_hz=p['physics_rate_hz'],
+                                    autopilot_rate_hz=p['autopilot_rate_hz'], delay_s=delay_s,
+                                    mocap=MocapMeasurement(2, position_noise_m=p['mocap.position_noise_m'], seed=seed))
+    w = log.window(settle_s, fly_s)
+    en, bh = log.orientation_error()[w], log.command_field('b_hat')
+    b = p['realism.thrust_disturbance']
+    return (log.rms_position_error(settle_s, fly_s), log.max_position_error(settle_s, fly_s),
+            float(np.sqrt(np.mean(en ** 2))), float(en.max()), float(bh[-1]), float(np.sqrt(np.mean((bh[w] - b) ** 2))))
+
+
+# What the SITL loop has beyond that in-process one: ArduCopter's estimate (yaw from external
+# navigation), MAVLink's float32 and the thrust curve's round trip, the mocap's 2 mrad attitude
+# noise in R (the body rates and the heading loop), the take-off's leftover motion at the start
+# and b_hat's reset a few frames before it. In process the figures move by 0.3 mm and 0.0004 in
+# |n - n*| from one mocap noise seed to the next, and the first SITL flights were within 0.5 mm
+# and 0.001 of them: the margins are 10 % of the figures (RMS 47 mm, |n - n*| 0.066), the maxima
+# twice that, b_hat (swinging +-0.08 N about b with the 10 s swing) 0.02 N in RMS and 0.05 N at
+# the end.
+FIG_2_19_MARGINS = {'rms_m': 0.005, 'max_m': 0.015, 'n_rms': 0.007, 'n_max': 0.025, 'b_rms': 0.02, 'b_final': 0.05}
+
+
+@pytest.mark.parametrize('engine', ['model', 'mujoco'])
+def test_manipulator_circle_fig_2_19(tmp_path, ros_env, console_script, request, engine):
+    """manipulator_circle.yaml: the quadrotor circles while its manipulator swings (Fig 2.19),
+    thrust + body rates through the emulated ArduCopter, the manipulator's torque to the plant's
+    joint input, lock-step waiting for both answers of each frame. Its figures against the same
+    flight in process (_inprocess_fig_2_19: same engine, plant, rate loop, mocap chain and
+    lock-step delay), within FIG_2_19_MARGINS. The busy loop runs beside the model flight."""
+    if engine == 'model':
+        request.getfixturevalue('cpu_hog')
+    fly_s, settle_s = 25.0, 15.0
+    name = 'manipulator_circle' + ('_mujoco' if engine == 'mujoco' else '')
+    scn = _short(tmp_path, name, fly_s, settle_s, extra={'report': {'settle_time_s': settle_s, 'b_true': [0.1]}})
+    r, result, s, out = _fly(tmp_path, ros_env, console_script, scn)
+    assert r.returncode == 0, _explain(r, result)
+    v = s['vehicles']['/uav1']
+    tr, ori, es = v['tracking_error'], v['orientation_error'], v['estimator']
+    rms, mx, n_rms, n_max, b_fin, b_rms = _inprocess_fig_2_19(fly_s, settle_s, engine)
+    rms_0, _, n_rms_0, *_ = _inprocess_fig_2_19(fly_s, settle_s, engine, delay_s=0.0)
+    print(f'SITL Fig 2.19 ({engine}): |P - P*| RMS {1e3 * tr["rms_m"]:.1f} mm, max {1e3 * tr["max_m"]:.1f} mm '
+          f'(in process {1e3 * rms:.1f} / {1e3 * mx:.1f} mm with the {1e3 * LOCK_STEP_DELAY_S:.0f} ms delay, '
+          f'{1e3 * rms_0:.1f} mm without; thesis loop at 200 Hz: ~12 mm); |n - n*| RMS {ori["rms"]:.4f}, max '
+          f'{ori["max"]:.4f} (in process {n_rms:.4f} / {n_max:.4f}, {n_rms_0:.4f} without the delay); b_hat final '
+          f'{es["final_b_hat"][0]:.3f} N, RMS error {es["rms_error_after_settle"]:.3f} N (in process {b_fin:.3f} / '
+          f'{b_rms:.3f}, b = 0.1 N)')
+    assert tr['tracked_body'] == '/uav1' and tr['samples'] > 1000 and ori['samples'] > 1000
+    mg = FIG_2_19_MARGINS
+    assert abs(tr['rms_m'] - rms) < mg['rms_m'] and abs(tr['max_m'] - mx) < mg['max_m']
+    assert abs(ori['rms'] - n_rms) < mg['n_rms'] and abs(ori['max'] - n_max) < mg['n_max']
+    assert abs(es['rms_error_after_settle'] - b_rms) < mg['b_rms'] and abs(es['final_b_hat'][0] - b_fin) < mg['b_final']
+    assert v['setpoints']['tracking_rate_hz'] > 190           # a setpoint (and a joint torque) per frame
+    # the joint torques reached the plant: the bag's /uav1/joint_torque carries one per setpoint
+    assert s['topics']['/uav1/joint_torque']['count'] > 0.95 * s['topics']['/uav1/setpoint/thrust_rates']['count']
     assert result['mission']['completed'] and result['mission']['disarmed']
 
 

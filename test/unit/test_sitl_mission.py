@@ -14,6 +14,7 @@ def steps(*specs):
                 'start_trajectory': {'timeout_s': 30.0, 'not_before_s': 0.0},
                 'reset_estimator': {'timeout_s': 30.0},
                 'fly': {'duration_s': 10.0, 'expect_failsafe': False},
+                'wait': {'duration_s': 0.0, 'until_s': 0.0, 'timeout_s': 120.0},
                 'land': {'timeout_s': 60.0, 'z': 0.0, 'tolerance_m': 0.1},
                 'disarm': {'timeout_s': 60.0, 'auto_disarm_s': 10.0}}
     out = []
@@ -178,6 +179,26 @@ def test_start_trajectory_waits_for_its_sim_time_and_disarm_asks_after_auto_disa
     w.o.armed = False
     w.tick()
     assert m.state == PASSED
+
+
+def test_wait_until_a_sim_time_then_fly():
+    """A vehicle flown by another's controller: its fly window starts at the other's
+    start_trajectory time (wait until_s), not when its own take-off ended; a wait that cannot
+    reach its time within timeout_s fails."""
+    m = Mission(steps(('wait', {'until_s': 3.0}), ('fly', {'duration_s': 2.0})))
+    w = World(m)
+    while m.phase != 'fly':
+        w.tick()
+    assert 3.0 <= w.o.t < 3.15
+    t0 = w.o.t
+    while m.state != PASSED:
+        w.tick()
+    assert w.o.t - t0 == pytest.approx(2.0, abs=0.11)
+    m = Mission(steps(('wait', {'until_s': 50.0, 'timeout_s': 1.0})))
+    w = World(m)
+    for _ in range(15):
+        w.tick()
+    assert m.state == FAILED and 'wait' in m.reason
 
 
 def test_safe_end_gives_up_after_its_limit():

@@ -15,7 +15,8 @@ BASE = REPO / 'config' / 'scenarios' / 'quadrotor_circle_force.yaml'
 def test_the_thesis_scenarios_are_there():
     names = {p.stem for p in SCENARIOS}
     wanted = {'quadrotor_circle_force', 'quadrotor_circle_thrust_rates', 'slung_load_circle',
-              'load_hover_pushes', 'load_square', 'load_circle', 'quadrotor_mocap_dropout'}
+              'load_hover_pushes', 'load_square', 'load_circle', 'quadrotor_mocap_dropout',
+              'manipulator_circle'}
     assert wanted <= names
     for n in wanted - {'quadrotor_mocap_dropout'}:
         assert f'{n}_mujoco' in names, n
@@ -52,6 +53,7 @@ def test_every_scenario_loads_and_builds(path):
     ctrl = by_exe.get('tps_controller') or by_exe['sync_agent']
     if ctrl.executable == 'tps_controller':
         assert (plant.parameters['system'] == 'slung_load') == ctrl.parameters['system'].startswith('slung_load')
+        assert (plant.parameters['system'] == 'manipulator') == (ctrl.parameters['system'] == 'manipulator')
     else:                            # the sync agents fly stands
         assert plant.parameters['system'] == 'attitude_stand'
 
@@ -267,3 +269,21 @@ def test_vehicle_steps_and_bad_vehicles_are_named(tmp_path):
     p.write_text(yaml.safe_dump(one))
     with pytest.raises(sc.ScenarioError, match="per_vehicle: needs 'vehicles'"):
         sc.load(p)
+
+
+def test_one_controller_for_two_vehicles():
+    """two_quadrotors_load.yaml: uav2 is flown by the controller in /uav1 (its controller/*
+    calls and status go there); a bridge per vehicle, one controller node."""
+    scn = sc.load(REPO / 'config' / 'scenarios' / 'two_quadrotors_load.yaml')
+    assert scn.controller_namespace('uav2') == '/uav1' and scn.controller_namespace('uav1') == '/uav1'
+    specs = sc.build_nodes(scn, REPO, {'plant.uav1': 40000, 'plant.uav2': 40001})
+    by = {s.name: s for s in specs}
+    assert [s.name for s in specs if s.executable == 'tps_controller'] == ['controller']
+    assert by['controller'].namespace == '/uav1' and {'bridge_uav1', 'bridge_uav2'} <= set(by)
+
+
+def test_a_controller_that_is_no_vehicle_is_named(tmp_path):
+    raw = yaml.safe_load(TWO.read_text())
+    raw['vehicles'][1]['controller'] = 'uav7'
+    with pytest.raises(sc.ScenarioError, match=r"vehicles\[1\]\.controller: 'uav7' is not a vehicle"):
+        sc.load(_two(tmp_path, vehicles=raw['vehicles']))

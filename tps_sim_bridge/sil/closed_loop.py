@@ -287,10 +287,11 @@ class TwoQuadLoadLog(TrackingLog):
 
 def fly_two_quad_load(controller: TwoQuadLoadController, model: two_quad_point.TwoQuadPointModel, duration: float,
                       control_rate: float | None = 200.0, physics_step: float = 1e-3,
-                      log_every: int = 1) -> TwoQuadLoadLog:
+                      log_every: int = 1, command_delay_s: float = 0.0) -> TwoQuadLoadLog:
     """The 2.7 closed loop on the force-input model. ``control_rate`` (Hz): U1, U2 held for
-    1/control_rate s; None: continuous time (Fig 2.26's "z' = f_z(z, u_z^cl(z, u_x^cl))"),
-    the law at every RK4 stage, step ``physics_step``."""
+    1/control_rate s, each reaching the model ``command_delay_s`` late (a multiple of the
+    period: the SITL's capture-to-setpoint delay); None: continuous time (Fig 2.26's
+    "z' = f_z(z, u_z^cl(z, u_x^cl))"), the law at every RK4 stage, step ``physics_step``."""
     rows = []
     prm = model.params
 
@@ -300,13 +301,17 @@ def fly_two_quad_load(controller: TwoQuadLoadController, model: two_quad_point.T
         dt = 1.0 / control_rate
         steps = int(round(duration * control_rate))
         sub = max(1, int(math.ceil(dt / physics_step - 1e-9)))
+        delay = delay_in_samples(command_delay_s, control_rate)
+        queue = collections.deque()
         for k in range(steps + 1):
             cmd = law(model.t, model.y)
             if k % log_every == 0 or k == steps:
                 rows.append((model.t, model.y[0:3].copy(), cmd.reference, model.y.copy(), cmd))
             if k < steps:
+                queue.append(cmd)
+                held = queue.popleft() if len(queue) > delay else queue[0]
                 for _ in range(sub):
-                    model.step(dt / sub, cmd.force1_world, cmd.force2_world)
+                    model.step(dt / sub, held.force1_world, held.force2_world)
         return TwoQuadLoadLog(*[np.array(c) for c in zip(*rows)])
 
     def f(t, y):

@@ -25,7 +25,9 @@ duration):
   ``not_before_s`` or later (keeps fault windows and the flight on a fixed sim-time plan);
 * ``fly``: ``duration_s`` of sim time; with ``expect_failsafe`` it passes when the bridge's
   failsafe ladder goes to LAND (or BRAKE) within it, and fails otherwise;
-* ``wait``: ``duration_s``;
+* ``wait``: ``duration_s``, and until sim time ``until_s`` (a vehicle flown by another's
+  controller waits for the flight that vehicle's ``start_trajectory`` starts; at most
+  ``timeout_s`` past the step's start);
 * ``land``: ``controller/land``; at ``z + tolerance_m`` ``mavlink/land``; done when disarmed;
 * ``disarm``: done when disarmed; after ``auto_disarm_s`` still armed: ``mavlink/disarm``.
 
@@ -142,7 +144,7 @@ def _poll(run: _Run, obs: Observation, new_land: bool):
             return [], new_land
         return [], el >= s.duration_s
     if k == 'wait':
-        return [], el >= s.duration_s
+        return [], el >= s.duration_s and obs.t >= s.until_s
     if k == 'land':
         if run.stage == 0:
             return run.call('controller/land'), False
@@ -161,8 +163,10 @@ def _poll(run: _Run, obs: Observation, new_land: bool):
 
 
 def _limit(step):
-    if step.kind in ('fly', 'wait'):
+    if step.kind == 'fly':
         return step.duration_s
+    if step.kind == 'wait':
+        return step.duration_s + step.timeout_s
     return step.timeout_s
 
 

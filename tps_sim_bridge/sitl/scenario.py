@@ -91,7 +91,7 @@ STEPS = {
     'reset_estimator': {'timeout_s': _T},
     'start_trajectory': {'timeout_s': _T, 'not_before_s': ('nonneg', 0.0)},
     'fly': {'duration_s': ('pos', None), 'expect_failsafe': ('bool', False)},
-    'wait': {'duration_s': ('pos', None)},
+    'wait': {'duration_s': ('nonneg', 0.0), 'until_s': ('nonneg', 0.0), 'timeout_s': ('pos', 120.0)},
     'land': {'timeout_s': ('pos', 60.0), 'z': ('num', 0.0), 'tolerance_m': ('pos', 0.1)},
     'disarm': {'timeout_s': ('pos', 60.0), 'auto_disarm_s': ('nonneg', 10.0)},
 }
