@@ -37,6 +37,56 @@ class RigidBodyState:
     omega: np.ndarray
 
 
+class VehicleWithPointMass:
+    """What the rigid-body vehicle models with one point mass hung on them share -- the slung
+    load on its cable (``quadrotor_load``) and the manipulator's end mass on its bar
+    (``quadrotor_manipulator``): the vehicle's state from the constructor's arguments, the
+    views of both bodies, and a linear impulse on either. Subclasses set ``m`` (the point
+    mass, kg), ``p``, ``v`` (its position and velocity), ``vehicle_name``, ``load_name`` and
+    keep ``_on_ground``."""
+
+    def _init_vehicle(self, params, state, ground_z: float, kind: str) -> None:
+        from tps_control.errors import finite_scalar, finite_vector
+        from tps_control.geometry import is_rotation
+        from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
+        self.params = params if params is not None else QuadrotorPlantParams()
+        if self.params.inner_loop != "torque":
+            raise ValueError(f"{kind} takes thrust and torque: inner_loop must be 'torque'")
+        self.ground_z = finite_scalar("ground_z", ground_z)
+        s = state.copy() if state is not None else QuadrotorState(p=np.array((0.0, 0.0, self.ground_z)))
+        if not is_rotation(s.R):
+            raise ValueError("initial R is not a rotation matrix")
+        self.P, self.V, self.R, self.omega = (finite_vector("state.p", s.p), finite_vector("state.v", s.v),
+                                              s.R.copy(), finite_vector("state.omega", s.omega))
+        self._on_ground = False
+
+    @property
+    def on_ground(self) -> bool:
+        return self._on_ground
+
+    def vehicle(self) -> RigidBodyState:
+        return RigidBodyState(self.P.copy(), self.V.copy(), self.R.copy(), self.omega.copy())
+
+    def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        return {self.vehicle_name: (self.P.copy(), self.R.copy()), self.load_name: (self.p.copy(), np.eye(3))}
+
+    def body_velocities(self) -> dict[str, np.ndarray]:
+        """World velocities (m/s) of the bodies, for drag models."""
+        return {self.vehicle_name: self.V.copy(), self.load_name: self.v.copy()}
+
+    def _impulse(self, body: str, impulse) -> None:
+        """A linear impulse (N s, world) on ``body``; what the tether passes on is the subclass's."""
+        from tps_control.errors import finite_vector
+        J = finite_vector("impulse", impulse)
+        if body == self.vehicle_name:
+            self.V = self.V + J / self.params.mass
+            self._on_ground = False
+        elif body == self.load_name:
+            self.v = self.v + J / self.m
+        else:
+            raise ValueError(f"unknown body {body!r}; this backend has {self.vehicle_name!r} and {self.load_name!r}")
+
+
 class PhysicsBackend(Protocol):
     t: float
 

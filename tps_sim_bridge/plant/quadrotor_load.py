@@ -30,10 +30,10 @@ import numpy as np
 
 from tps_control import rot3
 from tps_control.errors import finite_scalar, finite_vector, positive
-from tps_control.geometry import heading, is_rotation, rot_z
+from tps_control.geometry import heading, rot_z
 
 from tps_sim_bridge.plant import cable
-from tps_sim_bridge.plant.backends import RigidBodyState
+from tps_sim_bridge.plant.backends import VehicleWithPointMass
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
 from tps_sim_bridge.plant.so3_integrator import euler_omega_dot, rkmk4_step_floats
 
@@ -52,7 +52,7 @@ def default_load_position(P: np.ndarray, L: float, ground_z: float) -> np.ndarra
     return np.array((P[0], P[1], ground_z))
 
 
-class QuadrotorLoadModel:
+class QuadrotorLoadModel(VehicleWithPointMass):
     """Rigid-body quadrotor with a slung point-mass load; the PhysicsBackend interface.
 
     params: vehicle (mass, inertia, thrust_max, torque_max; inner_loop must be "torque");
@@ -65,17 +65,9 @@ class QuadrotorLoadModel:
                  load_mass: float = 0.144, cable_length: float = 0.5, load_position=None,
                  load_velocity=(0.0, 0.0, 0.0), vehicle_name: str = "uav1", ground_z: float = 0.0,
                  slack_tolerance: float = 1e-9, load_name: str = LOAD):
-        self.params = params if params is not None else QuadrotorPlantParams()
-        if self.params.inner_loop != "torque":
-            raise ValueError("QuadrotorLoadModel takes thrust and torque: inner_loop must be 'torque'")
+        self._init_vehicle(params, state, ground_z, "QuadrotorLoadModel")
         self.m = positive("load_mass", load_mass)
         self.L = positive("cable_length", cable_length)
-        self.ground_z = finite_scalar("ground_z", ground_z)
-        s = state.copy() if state is not None else QuadrotorState(p=np.array((0.0, 0.0, self.ground_z)))
-        if not is_rotation(s.R):
-            raise ValueError("initial R is not a rotation matrix")
-        self.P, self.V, self.R, self.omega = (finite_vector("state.p", s.p), finite_vector("state.v", s.v),
-                                              s.R.copy(), finite_vector("state.omega", s.omega))
         if load_position is None:
             load_position = default_load_position(self.P, self.L, self.ground_z)
         self.p = finite_vector("load_position", load_position)
@@ -97,10 +89,6 @@ class QuadrotorLoadModel:
         self._ground_contact()
 
     # -- PhysicsBackend -------------------------------------------------------------
-    @property
-    def on_ground(self) -> bool:
-        return self._on_ground
-
     def step(self, dt: float, thrust: float, torque) -> None:
         prm = self.params
         dt = positive("dt", dt)
@@ -114,25 +102,8 @@ class QuadrotorLoadModel:
         self.t += dt
         self._ground_contact()
 
-    def vehicle(self) -> RigidBodyState:
-        return RigidBodyState(self.P.copy(), self.V.copy(), self.R.copy(), self.omega.copy())
-
-    def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        return {self.vehicle_name: (self.P.copy(), self.R.copy()), self.load_name: (self.p.copy(), np.eye(3))}
-
-    def body_velocities(self) -> dict[str, np.ndarray]:
-        """World velocities (m/s) of the bodies, for drag models."""
-        return {self.vehicle_name: self.V.copy(), self.load_name: self.v.copy()}
-
     def apply_impulse(self, body: str, impulse) -> None:
-        J = finite_vector("impulse", impulse)
-        if body == self.vehicle_name:
-            self.V = self.V + J / self.params.mass
-            self._on_ground = False
-        elif body == self.load_name:
-            self.v = self.v + J / self.m
-        else:
-            raise ValueError(f"unknown body {body!r}; this backend has {self.vehicle_name!r} and {self.load_name!r}")
+        self._impulse(body, impulse)
         if self.taut and self._separating():  # the taut cable transmits the radial part at once
             self._project()
 

@@ -48,10 +48,10 @@ import numpy as np
 
 from tps_control import rot3
 from tps_control.errors import finite_scalar, finite_vector, positive
-from tps_control.geometry import heading, is_rotation, rot_z
+from tps_control.geometry import heading, rot_z
 
 from tps_sim_bridge.plant import cable
-from tps_sim_bridge.plant.backends import RigidBodyState
+from tps_sim_bridge.plant.backends import VehicleWithPointMass
 from tps_sim_bridge.plant.quadrotor import QuadrotorPlantParams, QuadrotorState
 from tps_sim_bridge.plant.so3_integrator import euler_omega_dot, rkmk4_step_floats
 
@@ -90,7 +90,7 @@ def grasp_velocity(v: np.ndarray, m_old: float, m_new: float) -> np.ndarray:
     return v * (m_old / m_new) if m_new > m_old else v.copy()
 
 
-class QuadrotorManipulatorModel:
+class QuadrotorManipulatorModel(VehicleWithPointMass):
     """Rigid-body quadrotor with a rigid manipulator on a ball joint; the PhysicsBackend
     interface, plus :meth:`set_joint_torque` and :meth:`set_load_mass`.
 
@@ -106,21 +106,13 @@ class QuadrotorManipulatorModel:
                  load_mass: float = 0.35, length: float = 0.35, direction=(0.0, 0.0, 1.0), load_position=None,
                  load_velocity=(0.0, 0.0, 0.0), vehicle_name: str = "uav1", ground_z: float = 0.0,
                  load_name: str = LOAD, joint_torque_max: float = JOINT_TORQUE_MAX, reaction: str = "vehicle"):
-        self.params = params if params is not None else QuadrotorPlantParams()
-        if self.params.inner_loop != "torque":
-            raise ValueError("QuadrotorManipulatorModel takes thrust and torque: inner_loop must be 'torque'")
+        self._init_vehicle(params, state, ground_z, "QuadrotorManipulatorModel")
         self.m = positive("load_mass", load_mass)
         self.L = positive("length", length)
         self.joint_torque_max = positive("joint_torque_max", joint_torque_max)
         if reaction not in REACTIONS:
             raise ValueError(f"reaction must be one of {REACTIONS}, got {reaction!r}")
         self.reaction = reaction
-        self.ground_z = finite_scalar("ground_z", ground_z)
-        s = state.copy() if state is not None else QuadrotorState(p=np.array((0.0, 0.0, self.ground_z)))
-        if not is_rotation(s.R):
-            raise ValueError("initial R is not a rotation matrix")
-        self.P, self.V, self.R, self.omega = (finite_vector("state.p", s.p), finite_vector("state.v", s.v),
-                                              s.R.copy(), finite_vector("state.omega", s.omega))
         if self.P[2] < self.ground_z:
             raise ValueError(f"the vehicle must start at or above ground_z = {self.ground_z}")
         if load_position is None:
@@ -142,10 +134,6 @@ class QuadrotorManipulatorModel:
         self._project()
 
     # -- PhysicsBackend -------------------------------------------------------------
-    @property
-    def on_ground(self) -> bool:
-        return self._on_ground
-
     def step(self, dt: float, thrust: float, torque) -> None:
         prm = self.params
         dt = positive("dt", dt)
@@ -159,26 +147,9 @@ class QuadrotorManipulatorModel:
         self.t += dt
         self._ground_contact()
 
-    def vehicle(self) -> RigidBodyState:
-        return RigidBodyState(self.P.copy(), self.V.copy(), self.R.copy(), self.omega.copy())
-
-    def body_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        return {self.vehicle_name: (self.P.copy(), self.R.copy()), self.load_name: (self.p.copy(), np.eye(3))}
-
-    def body_velocities(self) -> dict[str, np.ndarray]:
-        """World velocities (m/s) of the bodies, for drag models."""
-        return {self.vehicle_name: self.V.copy(), self.load_name: self.v.copy()}
-
     def apply_impulse(self, body: str, impulse) -> None:
         """A linear impulse (N s, world) on a body; the bar passes its radial part on at once."""
-        J = finite_vector("impulse", impulse)
-        if body == self.vehicle_name:
-            self.V = self.V + J / self.params.mass
-            self._on_ground = False
-        elif body == self.load_name:
-            self.v = self.v + J / self.m
-        else:
-            raise ValueError(f"unknown body {body!r}; this backend has {self.vehicle_name!r} and {self.load_name!r}")
+        self._impulse(body, impulse)
         self._project()
 
     # -- the manipulator's inputs ----------------------------------------------------
