@@ -74,6 +74,24 @@ class VehicleWithPointMass:
         """World velocities (m/s) of the bodies, for drag models."""
         return {self.vehicle_name: self.V.copy(), self.load_name: self.v.copy()}
 
+    def _project(self) -> None:
+        """Back onto the tether's length, mass-weighted (cable.project: momentum kept)."""
+        from tps_sim_bridge.plant import cable
+        self.p, self.v, self.P, self.V = cable.project(self._inv_M(), 1.0 / self.m, self.L,
+                                                       self.p, self.v, self.P, self.V)
+
+    def _vehicle_touchdown(self) -> bool:
+        """Touch-down (inelastic: the vehicle settles level on ground_z); True if it did."""
+        from tps_control.geometry import heading, rot_z
+        if self.P[2] > self.ground_z:
+            return False
+        self._on_ground = True
+        self.P[2] = self.ground_z
+        self.V = np.zeros(3)
+        self.omega = np.zeros(3)
+        self.R = rot_z(heading(self.R))
+        return True
+
     def _impulse(self, body: str, impulse) -> None:
         """A linear impulse (N s, world) on ``body``; what the tether passes on is the subclass's."""
         from tps_control.errors import finite_vector

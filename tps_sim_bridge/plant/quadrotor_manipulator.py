@@ -48,7 +48,6 @@ import numpy as np
 
 from tps_control import rot3
 from tps_control.errors import finite_scalar, finite_vector, positive
-from tps_control.geometry import heading, rot_z
 
 from tps_sim_bridge.plant import cable
 from tps_sim_bridge.plant.backends import VehicleWithPointMass
@@ -264,15 +263,6 @@ class QuadrotorManipulatorModel(VehicleWithPointMass):
         self.last_tension = tensions[0]
         self._project()
 
-    def _project(self) -> None:
-        self.p, self.v, self.P, self.V = cable.project(self._inv_M(), 1.0 / self.m, self.L,
-                                                       self.p, self.v, self.P, self.V)
-
     def _ground_contact(self) -> None:
-        if self.P[2] <= self.ground_z:  # touch-down: inelastic, the vehicle settles level
-            self._on_ground = True
-            self.P[2] = self.ground_z
-            self.V = np.zeros(3)
-            self.omega = np.zeros(3)
-            self.R = rot_z(heading(self.R))
+        if self._vehicle_touchdown():
             self._project()
