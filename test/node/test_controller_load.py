@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from support.controller_ros import BEST_EFFORT, REPO, Harness, from_time, odom_msg, world_state, yaml_params
-from nav_msgs.msg import Odometry
+from support.controller_ros import REPO, Harness, from_time, load_system_harness, odom_msg, world_state, yaml_params
 from tps_control import BoundedDoubleIntegrator, TPSController, trajectories
 from tps_control.node import make_node_class
 from tps_control.app.config import ConfigError
@@ -61,17 +60,8 @@ def make(ros_env):
     made = []
 
     def _make(params=(), yaml=LOAD_YAML):
-        args = ['--params-file', str(yaml), '-r', '__ns:=/uav1', '-p', 'use_sim_time:=true']
-        for p in params:
-            args += ['-p', p]
-        h = Harness(int(ros_env['ROS_DOMAIN_ID']), 'force', args)
+        h = load_system_harness(int(ros_env['ROS_DOMAIN_ID']), yaml, 'force', params, ControllerNode, clock=T0 - DT)
         made.append(h)
-        h.load_pub = h.node.create_publisher(Odometry, '/load/odom', BEST_EFFORT)
-        h.add_controller(ControllerNode(context=h.context))
-        h.wait_for_discovery()
-        assert h.spin_until(lambda: h.load_pub.get_subscription_count() > 0)
-        h.set_clock(T0 - DT)
-        h.spin(0.05)
         return h
 
     yield _make

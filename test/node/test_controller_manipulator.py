@@ -10,11 +10,10 @@ import math
 import numpy as np
 import pytest
 from geometry_msgs.msg import WrenchStamped
-from nav_msgs.msg import Odometry
 from scipy.spatial.transform import Rotation
 from std_msgs.msg import Float64
 
-from support.controller_ros import BEST_EFFORT, REPO, Harness, from_time, odom_msg, world_state, yaml_params
+from support.controller_ros import BEST_EFFORT, REPO, Harness, from_time, load_system_harness, odom_msg, world_state, yaml_params
 from tps_control import BoundedDoubleIntegrator, TPSController, trajectories
 from tps_control.app.config import ConfigError
 from tps_control.manipulator import ManipulatorController, ManipulatorParams, NoTranslation
@@ -57,22 +56,16 @@ def states(k, L=0.35, center=(1.0, 0.0, 1.0)):
 def make(ros_env):
     made = []
 
-    def _make(params=()):
-        args = ['--params-file', str(YAML), '-r', '__ns:=/uav1', '-p', 'use_sim_time:=true']
-        for p in params:
-            args += ['-p', p]
-        h = Harness(int(ros_env['ROS_DOMAIN_ID']), 'thrust_rates', args)
-        made.append(h)
-        h.load_pub = h.node.create_publisher(Odometry, '/load/odom', BEST_EFFORT)
+    def joint(h):
         h.mass_pub = h.node.create_publisher(Float64, '/uav1/load_mass', qos.reliable(10))
         h.joints = []
         h.joint_sub = h.node.create_subscription(WrenchStamped, '/uav1/joint_torque', h.joints.append, BEST_EFFORT)
-        h.add_controller(ControllerNode(context=h.context))
-        h.wait_for_discovery()
-        assert h.spin_until(lambda: h.load_pub.get_subscription_count() > 0
-                            and h.joint_sub.get_publisher_count() > 0 and h.mass_pub.get_subscription_count() > 0)
-        h.set_clock(T0 - DT)
-        h.spin(0.05)
+        return h.mass_pub, h.joint_sub
+
+    def _make(params=()):
+        h = load_system_harness(int(ros_env['ROS_DOMAIN_ID']), YAML, 'thrust_rates', params, ControllerNode,
+                                extra=joint, clock=T0 - DT)
+        made.append(h)
         return h
 
     yield _make

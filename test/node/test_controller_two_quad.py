@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from support.controller_ros import BEST_EFFORT, REPO, Harness, from_time, odom_msg, yaml_params
+from support.controller_ros import BEST_EFFORT, REPO, from_time, load_system_harness, odom_msg, yaml_params
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from tps_control import BoundedDoubleIntegrator, TPSController, TwoQuadLoadController, TwoQuadLoadParams, trajectories
@@ -54,23 +54,17 @@ def states(k, L=1.2):
 def make(ros_env):
     made = []
 
-    def _make(params=()):
-        args = ['--params-file', str(YAML), '-r', '__ns:=/uav1', '-p', 'use_sim_time:=true']
-        for p in params:
-            args += ['-p', p]
-        h = Harness(int(ros_env['ROS_DOMAIN_ID']), 'force', args)
-        made.append(h)
-        h.load_pub = h.node.create_publisher(Odometry, '/load/odom', BEST_EFFORT)
+    def vehicle2(h):
         h.uav2_pub = h.node.create_publisher(Odometry, '/uav2/odom', BEST_EFFORT)
         h.uav2_setpoints = []
         h.uav2_sub = h.node.create_subscription(WrenchStamped, '/uav2/setpoint/force', h.uav2_setpoints.append,
                                                 BEST_EFFORT)
-        h.add_controller(ControllerNode(context=h.context))
-        h.wait_for_discovery()
-        assert h.spin_until(lambda: h.load_pub.get_subscription_count() > 0 and h.uav2_pub.get_subscription_count() > 0
-                            and h.uav2_sub.get_publisher_count() > 0)
-        h.set_clock(T0 - DT)
-        h.spin(0.05)
+        return h.uav2_pub, h.uav2_sub
+
+    def _make(params=()):
+        h = load_system_harness(int(ros_env['ROS_DOMAIN_ID']), YAML, 'force', params, ControllerNode,
+                                extra=vehicle2, clock=T0 - DT)
+        made.append(h)
         return h
 
     yield _make

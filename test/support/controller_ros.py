@@ -228,3 +228,29 @@ class Harness:
                     return {kv.key: kv.value for kv in st.values} | {'_level': level,
                                                                     '_message': st.message}
         return {}
+
+
+def load_system_harness(domain_id: int, yaml_path, level: str, params, node_class, extra=None,
+                        clock: float | None = None) -> Harness:
+    """tps_controller of a load system (slung load, manipulator, two quadrotors) in process in
+    /uav1 on sim time, with the shipped ``yaml_path`` and ``params`` overrides: the harness,
+    ``h.load_pub`` on /load/odom, whatever ``extra(h)`` adds (it returns the publishers and
+    subscriptions whose matching to wait for), discovered, and the clock at ``clock``."""
+    args = ['--params-file', str(yaml_path), '-r', f'__ns:={NS}', '-p', 'use_sim_time:=true']
+    for p in params:
+        args += ['-p', p]
+    h = Harness(domain_id, level, args)
+    try:
+        h.load_pub = h.node.create_publisher(Odometry, '/load/odom', BEST_EFFORT)
+        wait = [h.load_pub] + list(extra(h) if extra is not None else ())
+        h.add_controller(node_class(context=h.context))
+        h.wait_for_discovery()
+        assert h.spin_until(lambda: all((e.get_subscription_count() if hasattr(e, 'get_subscription_count')
+                                         else e.get_publisher_count()) > 0 for e in wait))
+        if clock is not None:
+            h.set_clock(clock)
+            h.spin(0.05)
+    except BaseException:
+        h.close()
+        raise
+    return h
