@@ -228,40 +228,51 @@ class TwoQuadLoadController:
             raise ControllerDomainError(
                 f"the cables are {margin:.3f} from the singular set (2.7.17) (n1^T n2 = {c12:.4f}; "
                 f"margin {self.singular_margin}): parallel cables, or one at right angles to n")
-        # the outputs and their flow derivatives (module docstring)
-        x = np.concatenate((n1, n2, om1, om2))
-        y0 = np.array([complex(c).real for c in _outputs(x.tolist(), w1, w2)])
-        omega, om_theta, om_psi = y0[:3], y0[3], y0[4]
+        # the outputs and their flow derivatives (module docstring), in plain floats: this runs
+        # at the mocap rate
+        xl = n1.tolist() + n2.tolist() + om1.tolist() + om2.tolist()
 
         def d_outputs(direction):
-            xs = [complex(a, _STEP * b) for a, b in zip(x.tolist(), direction)]
-            return np.array([c.imag / _STEP for c in _outputs(xs, w1, w2)])
-        drift = d_outputs(np.concatenate((cross(om1, n1), cross(om2, n2), np.zeros(6))).tolist())
-        basis = []           # omega_i' directions: two per cable, n_i^perp
-        for i, ni in enumerate((n1, n2)):
-            for e in _tangent_basis(ni):
-                dvec = np.zeros(12)
-                dvec[6 + 3 * i:9 + 3 * i] = e
-                basis.append((i, e, d_outputs(dvec.tolist())))
-        # T(U) = Tc + Tu U (2.7.11); e^T omega_i' = row^T (A_i - a) with row = (e x n_i)/L_i and
-        # A_i - a = U_i/M_i - T_i n_i/M_i - (T_1 n_1 + T_2 n_2)/m; row ⟂ n_i leaves
-        # row^T U_i / M_i - T_j row^T n_j / m (j the other cable; gravity cancels)
+            """(outputs, their derivative along ``direction``): one complex evaluation."""
+            out = _outputs([complex(a, _STEP * b) for a, b in zip(xl, direction)], w1, w2)
+            return [c.real for c in out], [c.imag / _STEP for c in out]
+        y0, drift = d_outputs(cross(om1, n1).tolist() + cross(om2, n2).tolist() + [0.0] * 6)
+        omega, om_theta, om_psi = np.array(y0[:3]), y0[3], y0[4]
+        e1, e2 = _tangent_basis(n)
+        (f0, f1, f2), (h0, h1, h2) = e1.tolist(), e2.tolist()
+
+        def rows(dy):        # the law's four rows: e1^T omega', e2^T omega', theta'', omega_psi'
+            return (f0 * dy[0] + f1 * dy[1] + f2 * dy[2], h0 * dy[0] + h1 * dy[1] + h2 * dy[2], dy[3], dy[4])
+        # T(U) = Tc + Tu U (2.7.11); e^T omega_i' = r^T (A_i - a) with r = (e x n_i)/L_i and
+        # A_i - a = U_i/M_i - T_i n_i/M_i - (T_1 n_1 + T_2 n_2)/m; r ⟂ n_i leaves
+        # r^T U_i / M_i - T_j r^T n_j / m (j the other cable; gravity cancels)
         m = prm.m
         det = (m / prm.M1 + 1.0) * (m / prm.M2 + 1.0) - c12 * c12
         Mi = ((m / prm.M2 + 1.0) / det, -c12 / det), (-c12 / det, (m / prm.M1 + 1.0) / det)
         k1, k2 = m * prm.L1 * float(om1 @ om1), m * prm.L2 * float(om2 @ om2)
         Tc = (Mi[0][0] * k1 + Mi[0][1] * k2, Mi[1][0] * k1 + Mi[1][1] * k2)
-        Tu = [np.concatenate((Mi[j][0] * m / prm.M1 * n1, Mi[j][1] * m / prm.M2 * n2)) for j in (0, 1)]
-        ns, Ms, Ls = (n1, n2), (prm.M1, prm.M2), (prm.L1, prm.L2)
-        c_out, J_out = drift, np.zeros((5, 6))
-        for i, e, dy in basis:
+        nl = (n1.tolist(), n2.tolist())
+        a1, a2 = m / prm.M1, m / prm.M2
+        Tu = [[Mi[j][0] * a1 * x for x in nl[0]] + [Mi[j][1] * a2 * x for x in nl[1]] for j in (0, 1)]
+        Ms, Ls = (prm.M1, prm.M2), (prm.L1, prm.L2)
+        c_out = list(rows(drift))
+        J = [[0.0] * 6 for _ in range(4)]
+        for i, ni in enumerate((n1, n2)):
             j = 1 - i
-            row = cross(e, ns[i]) / Ls[i]
-            rn = float(row @ ns[j]) / m
-            srow = -rn * Tu[j]
-            srow[3 * i:3 * i + 3] += row / Ms[i]
-            c_out = c_out - dy * (rn * Tc[j])
-            J_out += np.outer(dy, srow)
+            for e in _tangent_basis(ni):      # omega_i' along e: two directions per cable
+                dvec = [0.0] * 12
+                dvec[6 + 3 * i:9 + 3 * i] = e.tolist()
+                q = rows(d_outputs(dvec)[1])
+                r = (cross(e, ni) / Ls[i]).tolist()
+                rn = (r[0] * nl[j][0] + r[1] * nl[j][1] + r[2] * nl[j][2]) / m
+                srow = [-rn * x for x in Tu[j]]
+                for k in range(3):
+                    srow[3 * i + k] += r[k] / Ms[i]
+                kk = rn * Tc[j]
+                for row, qr in zip(J, q):
+                    for col in range(6):
+                        row[col] += qr * srow[col]
+                c_out = [c - qr * kk for c, qr in zip(c_out, q)]
         # the targets
         ref = self.trajectory.sample(t)
         g = self._g_e3 + ref.acc
@@ -274,12 +285,11 @@ class TwoQuadLoadController:
         tau_theta = ddth_s - self.k_omega_theta * om_e - self.k_theta * math.sin(th_e)   # (2.7.54)
         tau_psi = dwp_s - self.k_omega_psi * (om_psi - wp_s)                            # (2.7.55)
         T_load = out.T
-        e1, e2 = _tangent_basis(n)
-        tau = out.tau
-        A = np.vstack((Tu[0], Tu[1], e1 @ J_out[:3], e2 @ J_out[:3], J_out[3], J_out[4]))
+        t0, t1, t2 = out.tau.tolist()
+        A = np.array((Tu[0], Tu[1], *J))
         b = np.array((m * T_load * w1 / normN - Tc[0], m * T_load * w2 / normN - Tc[1],
-                      float(e1 @ tau) - float(e1 @ c_out[:3]), float(e2 @ tau) - float(e2 @ c_out[:3]),
-                      tau_theta - c_out[3], tau_psi - c_out[4]))
+                      f0 * t0 + f1 * t1 + f2 * t2 - c_out[0], h0 * t0 + h1 * t1 + h2 * t2 - c_out[1],
+                      tau_theta - c_out[2], tau_psi - c_out[3]))
         U = np.linalg.solve(A, b)
         return TwoQuadLoadCommand(
             force1_world=U[:3], force2_world=U[3:], tensions=(m * T_load * w1 / normN, m * T_load * w2 / normN),
