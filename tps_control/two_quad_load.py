@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tps_control.errors import ControllerDomainError, ControllerInputError, finite_scalar, finite_vector, positive
+from tps_control import slung_load
 from tps_control.geometry import cross
 from tps_control.tps import TPSController, TPSOutput
 from tps_control.trajectories import Trajectory
@@ -110,13 +111,8 @@ def tensions(prm: TwoQuadLoadParams, n1, n2, w1, w2, U1, U2) -> np.ndarray:
 
 
 def cable_state(P1, V1, P2, V2, p, v, L1: float, L2: float):
-    """(n1, omega1, n2, omega2) of (2.7.10), (2.7.13); n_i from the measured |P_i - p|."""
-    out = []
-    for P, V, L in ((P1, V1, L1), (P2, V2, L2)):
-        d = P - p
-        n = d / math.sqrt(float(d @ d))
-        out += [n, cross(n, V - v) / L]
-    return tuple(out)
+    """(n1, omega1, n2, omega2) of (2.7.10), (2.7.13): each cable as 2.4's (2.4.7)-(2.4.8)."""
+    return slung_load.cable_state(P1, V1, p, v, L1) + slung_load.cable_state(P2, V2, p, v, L2)
 
 
 def _outputs(x, w1: float, w2: float):

@@ -102,18 +102,18 @@ def make_node_class():
             return build_plant(self.p)
 
         def _on_torque(self, vehicle, raw):
-            m = cdr.decode_vector6_stamped(raw)
-            try:
-                vehicle.external_torque(m.stamp.ns * 1e-9, m.second, self.plant.t)
-            except ValueError as e:
-                self.get_logger().warning(f'torque input {vehicle.name}: dropped: {e}')
+            self._torque_input(vehicle.external_torque, 'torque', vehicle, raw)
 
         def _on_joint_torque(self, vehicle, raw):
+            self._torque_input(vehicle.joint_torque, 'joint torque', vehicle, raw)
+
+        def _torque_input(self, apply, what, vehicle, raw):
+            """A stamped torque for ``apply(stamp_s, torque, now)``; a bad one is dropped, said."""
             m = cdr.decode_vector6_stamped(raw)
             try:
-                vehicle.joint_torque(m.stamp.ns * 1e-9, m.second, self.plant.t)
+                apply(m.stamp.ns * 1e-9, m.second, self.plant.t)
             except ValueError as e:
-                self.get_logger().warning(f'joint torque input {vehicle.name}: dropped: {e}')
+                self.get_logger().warning(f'{what} input {vehicle.name}: dropped: {e}')
 
         def _on_load_mass(self, vehicle, msg):
             try:

@@ -64,6 +64,13 @@ class VehicleWithPointMass:
     def on_ground(self) -> bool:
         return self._on_ground
 
+    def _inputs(self, dt: float, thrust: float, torque) -> tuple:
+        """(dt, thrust, torque) of a step, checked and clipped to the vehicle's limits."""
+        from tps_control.errors import finite_scalar, finite_vector, positive
+        prm = self.params
+        return (positive("dt", dt), min(max(finite_scalar("thrust", thrust), 0.0), prm.thrust_max),
+                np.clip(finite_vector("torque", torque), -prm.torque_max, prm.torque_max))
+
     def vehicle(self) -> RigidBodyState:
         return RigidBodyState(self.P.copy(), self.V.copy(), self.R.copy(), self.omega.copy())
 

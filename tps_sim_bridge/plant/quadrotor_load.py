@@ -83,16 +83,13 @@ class QuadrotorLoadModel(VehicleWithPointMass):
         self.last_tension = 0.0
         self._Jinv = np.linalg.inv(self.params.inertia)
         self._J, self._Jinv_t = rot3.from_array(self.params.inertia), rot3.from_array(self._Jinv)
-        self._on_ground = False
         self.taut = length >= self.L - self.slack_tolerance
         self._ground_contact()
 
     # -- PhysicsBackend -------------------------------------------------------------
     def step(self, dt: float, thrust: float, torque) -> None:
         prm = self.params
-        dt = positive("dt", dt)
-        T = min(max(finite_scalar("thrust", thrust), 0.0), prm.thrust_max)
-        tau = np.clip(finite_vector("torque", torque), -prm.torque_max, prm.torque_max)
+        dt, T, tau = self._inputs(dt, thrust, torque)
         if self._on_ground and T * self.R[2, 2] <= prm.mass * prm.gravity:
             self._step_load_only(dt)  # the vehicle rests: the ground carries its weight
         else:

@@ -128,16 +128,12 @@ class QuadrotorManipulatorModel(VehicleWithPointMass):
         self.joint_torque = np.zeros(3)
         self.last_tension = 0.0
         self._J, self._Jinv = rot3.from_array(self.params.inertia), rot3.from_array(np.linalg.inv(self.params.inertia))
-        self._on_ground = False
         self._ground_contact()
         self._project()
 
     # -- PhysicsBackend -------------------------------------------------------------
     def step(self, dt: float, thrust: float, torque) -> None:
-        prm = self.params
-        dt = positive("dt", dt)
-        T = min(max(finite_scalar("thrust", thrust), 0.0), prm.thrust_max)
-        tau = np.clip(finite_vector("torque", torque), -prm.torque_max, prm.torque_max)
+        dt, T, tau = self._inputs(dt, thrust, torque)
         if self._on_ground and not self._lifts(T):
             self._step(dt, T, tau, resting=True)   # the ground holds the vehicle (and the joint)
         else:

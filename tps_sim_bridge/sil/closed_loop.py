@@ -194,6 +194,16 @@ def fly_slung_load(controller: SlungLoadController | SaturatedLoadController, pl
     return SlungLoadLog(*_sampled_loop(plant, duration, control_rate, physics_step, control, delay))
 
 
+def _rk4_with_law(f, t: float, x: np.ndarray, h: float):
+    """One RK4 step of a continuous-time closed loop, the law evaluated at every stage:
+    ``f(t, x) -> (x', command)``. Returns (x after h, the command at (t, x))."""
+    k1, cmd = f(t, x)
+    k2 = f(t + h / 2, x + h / 2 * k1)[0]
+    k3 = f(t + h / 2, x + h / 2 * k2)[0]
+    k4 = f(t + h, x + h * k3)[0]
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), cmd
+
+
 @dataclass
 class ManipulatorLog(TrackingLog):
     """A quadrotor-manipulator flight: p is the quadrotor (P of 2.6), reference P_star; n the
@@ -255,15 +265,12 @@ def fly_manipulator(controller: ManipulatorController, plant: ManipulatorPlant, 
             between(plant.t, plant, controller)
             x = np.append(plant.state.vector(), x[15])
         t = plant.t
-        k1, cmd = f(t, x)
+        x_next, cmd = _rk4_with_law(f, t, x, h)
         if k % log_every == 0 or k == steps:
             rows.append(row(t, plant.state, cmd))
         if k == steps:
             break
-        k2 = f(t + h / 2, x + h / 2 * k1)[0]
-        k3 = f(t + h / 2, x + h / 2 * k2)[0]
-        k4 = f(t + h, x + h * k3)[0]
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = x_next
         s = ManipulatorState.of(x[:15])
         plant._project(s)
         plant.state, plant.t = s, t + h
@@ -321,15 +328,12 @@ def fly_two_quad_load(controller: TwoQuadLoadController, model: two_quad_point.T
     steps = int(round(duration / h))
     for k in range(steps + 1):
         t, y = model.t, model.y
-        k1, cmd = f(t, y)
+        y_next, cmd = _rk4_with_law(f, t, y, h)
         if k % log_every == 0 or k == steps:
             rows.append((t, y[0:3].copy(), cmd.reference, y.copy(), cmd))
         if k == steps:
             break
-        k2 = f(t + h / 2, y + h / 2 * k1)[0]
-        k3 = f(t + h / 2, y + h / 2 * k2)[0]
-        k4 = f(t + h, y + h * k3)[0]
-        model.y, model.t = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), t + h
+        model.y, model.t = y_next, t + h
         model.project()
     return TwoQuadLoadLog(*[np.array(c) for c in zip(*rows)])
 
